@@ -1,0 +1,1 @@
+"""hardprobe: explore hardness and geometry by active touch (Drake-free core)."""
