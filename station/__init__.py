@@ -1,0 +1,19 @@
+"""Station builders: one scenario, one set of port names, sim or hardware by ``driver``."""
+
+from __future__ import annotations
+
+from hardprobe.station.scenario import Scenario, load_scenario
+from pydrake.geometry import Meshcat
+from pydrake.systems.framework import Diagram
+
+
+def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
+    """Builds the station Diagram of ``scenario.driver`` with the ports of DESIGN.md 3."""
+    if scenario.driver == "sim":
+        from hardprobe.station.sim_station import make_sim_station
+
+        return make_sim_station(scenario, meshcat)
+    raise NotImplementedError("the hardware station is not built yet (issue 7); use driver: sim")
+
+
+__all__ = ["Scenario", "load_scenario", "make_station"]

@@ -1,0 +1,126 @@
+"""The scenario: everything that configures a cell, loaded from YAML with ``yaml_load_typed``.
+
+One dataclass tree serves the simulated and the real cell (as Drake's ``hardware_sim``
+example): ``driver`` picks which station :func:`hardprobe.station.make_station` builds; the
+sections that do not apply to that driver are ignored. Units: metres, radians, newtons, Pa.
+(No ``from __future__ import annotations`` here: ``yaml_load_typed`` reads the field types.)
+"""
+
+import dataclasses as dc
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+
+#: ur_rtde joint order; q = [0, -pi/2, pi/2, -pi/2, -pi/2, 0] holds the tool pointing down.
+UR5E_JOINTS: tuple[str, ...] = ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6")
+
+DEFAULT_SCENARIO = Path(__file__).with_name("default_scenario.yaml")
+
+
+@dc.dataclass
+class ObjectConfig:
+    """The probed object: a catalogue name or an SDF path, and its pose on the table.
+
+    ``pose`` is [x, y, z, roll, pitch, yaw] of the model frame in W; the catalogue's model
+    frames sit at the centre of the object's footprint, so the default rests it at the table
+    centre (DESIGN.md 9).
+    """
+
+    name: str = "raw_steak"
+    pose: list[float] = dc.field(default_factory=lambda: [0.0] * 6)
+
+
+@dc.dataclass
+class ArmConfig:
+    """The UR5e: base pose in W, start configuration, and the sim's joint servo gains.
+
+    The real UR5e is position controlled; the sim stands in with a stiff joint PD (implicit in
+    the discrete solver) plus gravity compensation. Base at x = -0.40 m, yawed by pi so the arm
+    extends towards the table centre, reaches all five probe directions around a 20 cm object.
+    """
+
+    base_pose: list[float] = dc.field(default_factory=lambda: [-0.40, 0.0, 0.0, 0.0, 0.0, np.pi])
+    initial_q: list[float] = dc.field(default_factory=lambda: [0.0, -1.9, 1.9, -1.571, -1.571, 0.0])
+    kp: list[float] = dc.field(default_factory=lambda: [2e5, 2e5, 1e5, 2e4, 2e4, 2e4])
+    kd: list[float] = dc.field(default_factory=lambda: [2e3, 2e3, 1e3, 1e2, 1e2, 1e2])
+
+
+@dc.dataclass
+class DepthNoiseConfig:
+    """Depth error of a Kinect-class camera (DESIGN.md 5): axial sigma(z) = base + quad (z - z0)^2.
+
+    Edge pixels (a depth jump above ``edge_jump`` to a 4-neighbour) become flying pixels (a depth
+    between the two sides) with probability ``flying_pixel_fraction``; ``enabled: false`` renders
+    ideal depth. Seeded: the same seed gives the same image.
+    """
+
+    enabled: bool = True
+    sigma_base: float = 0.0012
+    sigma_quad: float = 0.0019
+    z0: float = 0.4
+    edge_jump: float = 0.01
+    flying_pixel_fraction: float = 0.3
+    seed: int = 0
+
+
+@dc.dataclass
+class CameraConfig:
+    """The fixed depth camera on its tripod, opposite the arm, looking at ``target``."""
+
+    position: list[float] = dc.field(default_factory=lambda: [0.50, 0.0, 0.45])
+    target: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.02])
+    width: int = 640
+    height: int = 480
+    fov_y_deg: float = 45.0
+    depth_range: list[float] = dc.field(default_factory=lambda: [0.15, 2.0])
+    noise: DepthNoiseConfig = dc.field(default_factory=DepthNoiseConfig)
+
+
+@dc.dataclass
+class LoadCellConfig:
+    """The 1 kg single-axis load cell behind the stylus.
+
+    ``noise_std`` and ``resolution`` are assumptions for a 24-bit transmitter at
+    ``rate_hz``; ``bias`` is the untared offset (the probe controller tares it away);
+    readings saturate at +-``capacity``. ``enabled: false`` gives the ideal force.
+    """
+
+    capacity: float = 9.81
+    noise_std: float = 0.003
+    bias: float = 0.05
+    resolution: float = 0.001
+    rate_hz: float = 500.0
+    noise_enabled: bool = True
+    seed: int = 0
+
+
+@dc.dataclass
+class Scenario:
+    """A whole cell. ``driver`` is ``sim`` (hydroelastic simulation) or ``hardware``."""
+
+    driver: str = "sim"
+    plant_config: MultibodyPlantConfig = dc.field(default_factory=MultibodyPlantConfig)
+    object: ObjectConfig = dc.field(default_factory=ObjectConfig)
+    arm: ArmConfig = dc.field(default_factory=ArmConfig)
+    camera: CameraConfig = dc.field(default_factory=CameraConfig)
+    load_cell: LoadCellConfig = dc.field(default_factory=LoadCellConfig)
+    ball_resolution_hint: float = 0.00025
+
+    def __post_init__(self) -> None:
+        if self.driver not in ("sim", "hardware"):
+            raise ValueError(f"scenario driver must be 'sim' or 'hardware', got {self.driver!r}")
+
+
+def load_scenario(filename: str | Path | None = None, *, data: str | None = None) -> Scenario:
+    """Reads a scenario from a YAML file (default: the shipped ``default_scenario.yaml``) or text.
+
+    Keys left out keep the dataclass defaults; an unknown key is an error.
+    """
+    if data is not None:
+        return yaml_load_typed(schema=Scenario, data=data)
+    path = Path(filename) if filename is not None else DEFAULT_SCENARIO
+    if not path.is_file():
+        raise FileNotFoundError(f"scenario file {path} does not exist")
+    return yaml_load_typed(schema=Scenario, filename=str(path))

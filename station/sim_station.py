@@ -1,0 +1,199 @@
+"""The simulated cell: UR5e + load cell + stylus on a table, a compliant object, a depth camera.
+
+Built as one Diagram whose exported ports are exactly the station contract of DESIGN.md 3
+(``ur5e.position`` in; ``ur5e.position_measured``, ``ur5e.velocity_estimated``,
+``stylus.force``, ``camera.depth_image``, ``camera.point_cloud`` out), plus the plant's own
+"cheat" ports (``contact_results``, ``body_poses``, ``query_object``,
+``reaction_forces``) that only ``station/`` and tests may use.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hardprobe.station.depth_noise import DepthNoise
+from hardprobe.station.objects import add_object
+from hardprobe.station.parsing import make_parser
+from hardprobe.station.scenario import UR5E_JOINTS, CameraConfig, Scenario
+from hardprobe.systems.stylus_force_sensor import StylusForceSensor
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    ClippingRange,
+    DepthRange,
+    DepthRenderCamera,
+    MakeRenderEngineVtk,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    ProximityProperties,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+    Role,
+    RoleAssign,
+)
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
+from pydrake.multibody.tree import PdControllerGains
+from pydrake.perception import BaseField, DepthImageToPointCloud
+from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    ConstantValueSource,
+    Demultiplexer,
+    StateInterpolatorWithDiscreteDerivative,
+)
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+RENDERER = "vtk"
+
+
+def pose_from_list(pose: list[float]) -> RigidTransform:
+    """[x, y, z, roll, pitch, yaw] -> RigidTransform."""
+    if len(pose) != 6:
+        raise ValueError(f"a pose is [x, y, z, roll, pitch, yaw], got {len(pose)} numbers")
+    return RigidTransform(RollPitchYaw(pose[3:]), np.asarray(pose[:3], dtype=float))
+
+
+def camera_pose(config: CameraConfig) -> RigidTransform:
+    """X_WC of the camera's optical frame (Drake: +z forward, +x right, +y down), from its
+    position looking at its target with the world's z up."""
+    p_WC = np.asarray(config.position, dtype=float)
+    z = np.asarray(config.target, dtype=float) - p_WC
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    if np.linalg.norm(x) < 1e-6:
+        raise ValueError("the camera must not look straight down or up (its x axis is undefined)")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), p_WC)
+
+
+def add_cell(plant: MultibodyPlant, scenario: Scenario):
+    """Adds table, tripod, UR5e (welded at its base pose) and the stylus (welded to tool0).
+
+    Returns the arm's model instance.
+    """
+    parser = make_parser(plant)
+    parser.AddModels(url="package://hardprobe/table.sdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table"))
+    (arm,) = parser.AddModels(url="package://hardprobe/ur5e.urdf")
+    plant.WeldFrames(
+        plant.world_frame(),
+        plant.GetFrameByName("base_link", arm),
+        pose_from_list(scenario.arm.base_pose),
+    )
+    (stylus,) = parser.AddModels(url="package://hardprobe/stylus.sdf")
+    plant.WeldFrames(plant.GetFrameByName("tool0", arm), plant.GetFrameByName("load_cell", stylus))
+    (tripod,) = parser.AddModels(url="package://hardprobe/camera_tripod.sdf")
+    p_WC = np.asarray(scenario.camera.position, dtype=float)
+    to_target = np.asarray(scenario.camera.target, dtype=float) - p_WC
+    yaw = float(np.arctan2(to_target[1], to_target[0]))
+    plant.WeldFrames(
+        plant.world_frame(),
+        plant.GetFrameByName("head", tripod),
+        RigidTransform(RollPitchYaw(0.0, 0.0, yaw), p_WC),
+    )
+    return arm
+
+
+def set_arm_servo(plant: MultibodyPlant, arm, scenario: Scenario) -> None:
+    """Gives each UR5e actuator the implicit joint PD of the scenario (the position servo)."""
+    for name, kp, kd in zip(UR5E_JOINTS, scenario.arm.kp, scenario.arm.kd, strict=True):
+        actuator = plant.GetJointActuatorByName(f"{name}_motor", arm)
+        actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
+
+
+def make_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
+    """The simulated station Diagram (DESIGN.md 3 ports), optionally drawn in ``meshcat``."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    plant.set_name("plant")
+    arm = add_cell(plant, scenario)
+    add_object(plant, scene_graph, scenario.object)
+    _set_ball_resolution(plant, scene_graph, scenario.ball_resolution_hint)
+    set_arm_servo(plant, arm, scenario)
+    plant.Finalize()
+    plant.SetDefaultPositions(arm, np.asarray(scenario.arm.initial_q, dtype=float))
+
+    # Position servo: commanded q -> desired state (q, finite-difference v) for the joint PD,
+    # and gravity compensation as feed-forward torque.
+    interpolator = builder.AddNamedSystem(
+        "ur5e.command_interpolator",
+        StateInterpolatorWithDiscreteDerivative(
+            6, scenario.plant_config.time_step, suppress_initial_transient=True
+        ),
+    )
+    builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(arm))
+    gravity = builder.AddNamedSystem(
+        "ur5e.gravity_compensation",
+        InverseDynamics(plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation),
+    )
+    builder.Connect(plant.get_state_output_port(arm), gravity.get_input_port_estimated_state())
+    builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(arm))
+    builder.ExportInput(interpolator.get_input_port(), "ur5e.position")
+
+    demux = builder.AddNamedSystem("ur5e.state_demux", Demultiplexer([6, 6]))
+    builder.Connect(plant.get_state_output_port(arm), demux.get_input_port())
+    builder.ExportOutput(demux.get_output_port(0), "ur5e.position_measured")
+    builder.ExportOutput(demux.get_output_port(1), "ur5e.velocity_estimated")
+
+    sensor = builder.AddNamedSystem(
+        "stylus.force_sensor", StylusForceSensor(plant, "load_cell_to_stylus", scenario.load_cell)
+    )
+    builder.Connect(plant.get_reaction_forces_output_port(), sensor.GetInputPort("reaction_forces"))
+    builder.Connect(plant.get_body_poses_output_port(), sensor.GetInputPort("body_poses"))
+    builder.ExportOutput(sensor.GetOutputPort("force"), "stylus.force")
+
+    _add_camera(builder, plant, scene_graph, scenario.camera)
+
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(plant.get_reaction_forces_output_port(), "reaction_forces")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration)
+        )
+    diagram = builder.Build()
+    diagram.set_name("sim_station")
+    return diagram
+
+
+def _set_ball_resolution(plant: MultibodyPlant, scene_graph, hint: float) -> None:
+    """Overrides the stylus ball's hydroelastic mesh resolution with the scenario's (DESIGN.md 5:
+    R/10 is 0.9 % low at ~0.75x real time; R/20 is within 1.1 % at ~0.2x)."""
+    inspector = scene_graph.model_inspector()
+    ball = plant.GetBodyByName("stylus")
+    for geometry_id in plant.GetCollisionGeometriesForBody(ball):
+        props = ProximityProperties(inspector.GetProximityProperties(geometry_id))
+        props.UpdateProperty("hydroelastic", "resolution_hint", hint)
+        scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kReplace)
+
+
+def _add_camera(builder: DiagramBuilder, plant, scene_graph, config: CameraConfig) -> None:
+    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    info = CameraInfo(config.width, config.height, np.deg2rad(config.fov_y_deg))
+    near, far = config.depth_range
+    core = RenderCameraCore(RENDERER, info, ClippingRange(0.5 * near, 1.5 * far), RigidTransform())
+    X_WC = camera_pose(config)
+    sensor = builder.AddNamedSystem(
+        "camera.sensor",
+        RgbdSensor(
+            plant.GetBodyFrameIdOrThrow(plant.world_body().index()),
+            X_WC,
+            DepthRenderCamera(core, DepthRange(near, far)),
+        ),
+    )
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    noise = builder.AddNamedSystem("camera.depth_noise", DepthNoise(info, config.noise))
+    builder.Connect(sensor.depth_image_32F_output_port(), noise.get_input_port())
+    to_cloud = builder.AddNamedSystem(
+        "camera.to_point_cloud", DepthImageToPointCloud(info, fields=BaseField.kXYZs)
+    )
+    pose_source = builder.AddNamedSystem(
+        "camera.pose", ConstantValueSource(AbstractValue.Make(X_WC))
+    )
+    builder.Connect(noise.get_output_port(), to_cloud.depth_image_input_port())
+    builder.Connect(pose_source.get_output_port(), to_cloud.camera_pose_input_port())
+    builder.ExportOutput(noise.get_output_port(), "camera.depth_image")
+    builder.ExportOutput(to_cloud.point_cloud_output_port(), "camera.point_cloud")

@@ -1,0 +1,69 @@
+"""The stylus force sensor: the load cell's reading from the simulated weld reaction force.
+
+The load cell sits between the flange and the stylus; the weld ``load_cell_to_stylus`` carries
+every force on the stylus. Its reaction (DESIGN.md 5) gives the contact force on the stylus:
+``f_contact = -F_CJc_Jc - m_stylus * g`` (expressed in the stylus frame, whose z is the stylus
+axis). The cell reads the compressive component, ``-f_contact . z`` (N, positive when the ball
+is pushed back towards the flange), plus the cell's imperfections: a constant bias (removed by
+taring), white noise, quantisation and saturation at its capacity. The reading is sampled and
+held at the cell's rate, as a real transmitter's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hardprobe.station.scenario import LoadCellConfig
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+
+def noise_sample(seed: int, sample_index: int) -> float:
+    """A standard-normal draw that depends only on (seed, sample index), so readings are
+    reproducible and the noise lives in the Context (the sample counter), not in an RNG object."""
+    return float(np.random.default_rng((seed, sample_index)).standard_normal())
+
+
+class StylusForceSensor(LeafSystem):
+    """Load-cell model. Inputs ``reaction_forces`` and ``body_poses`` (the plant's own
+    outputs); output ``force`` (1-vector, N). Discrete state: [reading, sample index]."""
+
+    def __init__(self, plant: MultibodyPlant, weld_joint_name: str, config: LoadCellConfig) -> None:
+        super().__init__()
+        weld = plant.GetJointByName(weld_joint_name)
+        self._joint_index = int(weld.index())
+        stylus = weld.child_body()
+        self._stylus_index = int(stylus.index())
+        self._stylus_mass = stylus.default_mass()
+        self._g_W = plant.gravity_field().gravity_vector()
+        self._config = config
+        self._reaction = self.DeclareAbstractInputPort(
+            "reaction_forces", plant.get_reaction_forces_output_port().Allocate()
+        )
+        self._poses = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate()
+        )
+        self._state = self.DeclareDiscreteState(2)
+        self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate_hz, 0.0, self._sample)
+        self.DeclareVectorOutputPort("force", 1, self._output)
+
+    def ideal_force(self, context) -> float:
+        """Compressive force along the stylus axis (N) with no cell imperfections."""
+        F_CJc_Jc = self._reaction.Eval(context)[self._joint_index]
+        R_WS = self._poses.Eval(context)[self._stylus_index].rotation()
+        g_S = R_WS.inverse().multiply(self._g_W)
+        f_contact_S = -F_CJc_Jc.translational() - self._stylus_mass * g_S
+        return float(-f_contact_S[2])
+
+    def _sample(self, context, discrete_state) -> None:
+        cfg = self._config
+        index = int(context.get_discrete_state(self._state).value()[1])
+        force = self.ideal_force(context)
+        if cfg.noise_enabled:
+            force += cfg.bias + cfg.noise_std * noise_sample(cfg.seed, index)
+            if cfg.resolution > 0:
+                force = cfg.resolution * round(force / cfg.resolution)
+        force = float(np.clip(force, -cfg.capacity, cfg.capacity))
+        discrete_state.get_mutable_vector(self._state).SetFromVector([force, index + 1])
+
+    def _output(self, context, output: BasicVector) -> None:
+        output.SetAtIndex(0, context.get_discrete_state(self._state).value()[0])
