@@ -31,10 +31,11 @@ def add_depth_noise(depth: np.ndarray, config: DepthNoiseConfig) -> np.ndarray:
         for axis in (0, 1):
             near = out
             far = np.roll(out, -1, axis=axis)
-            jump = valid & np.isfinite(far) & (np.abs(far - near) > config.edge_jump)
+            with np.errstate(invalid="ignore"):  # inf - inf where neither pixel sees anything
+                jump = valid & np.isfinite(far) & (np.abs(far - near) > config.edge_jump)
             pick = jump & (rng.random(out.shape) < config.flying_pixel_fraction)
-            mix = rng.random(out.shape)
-            noisy[pick] = (near + mix * (far - near))[pick]
+            mix = rng.random(out.shape)[pick]
+            noisy[pick] = near[pick] + mix * (far[pick] - near[pick])
     return noisy.astype(np.float32)
 
 

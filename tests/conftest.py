@@ -1,0 +1,45 @@
+"""Shared fixtures: small compliant test objects written as SDF files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+
+def block_sdf(size: tuple[float, float, float], modulus: float, name: str = "block") -> str:
+    """SDF text of a uniform compliant box resting on the table, model frame at its base."""
+    sx, sy, sz = size
+    return f"""<?xml version="1.0"?>
+<sdf version="1.9">
+  <model name="{name}">
+    <link name="body">
+      <visual name="box">
+        <pose>0 0 {sz / 2} 0 0 0</pose>
+        <geometry><box><size>{sx} {sy} {sz}</size></box></geometry>
+      </visual>
+      <collision name="box">
+        <pose>0 0 {sz / 2} 0 0 0</pose>
+        <geometry><box><size>{sx} {sy} {sz}</size></box></geometry>
+        <drake:proximity_properties>
+          <drake:compliant_hydroelastic/>
+          <drake:hydroelastic_modulus>{modulus}</drake:hydroelastic_modulus>
+          <drake:hunt_crossley_dissipation>5.0</drake:hunt_crossley_dissipation>
+        </drake:proximity_properties>
+      </collision>
+    </link>
+  </model>
+</sdf>
+"""
+
+
+@pytest.fixture
+def write_block(tmp_path: Path):
+    """Returns a function that writes a compliant block SDF and gives its path."""
+
+    def write(size=(0.06, 0.06, 0.04), modulus=200e3, name="block") -> Path:
+        path = tmp_path / f"{name}.sdf"
+        path.write_text(block_sdf(size, modulus, name))
+        return path
+
+    return write
