@@ -1,0 +1,145 @@
+"""Session files (DESIGN.md 8): JSONL round trip and kill tolerance, CSV, PLY, compare."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from hardprobe.compare import bootstrap_median_ratio, compare_sessions
+from hardprobe.probing.records import ProbeResult, ProbeTarget
+from hardprobe.session_files import (
+    CSV_COLUMNS,
+    RECORD_KEYS,
+    ProbeLog,
+    read_hardness_map_ply,
+    read_probe_log,
+    record_to_result,
+    result_to_record,
+    truncate_incomplete_tail,
+    write_hardness_map_ply,
+    write_probes_csv,
+    write_summary,
+)
+
+
+def make_result(index: int, hardness: float = 0.3, status: str = "ok") -> ProbeResult:
+    target = ProbeTarget(index, 1 if index < 3 else 2, [0.01 * index, 0.0, 0.025], "z-", None)
+    d = np.arange(11) * 0.4
+    return ProbeResult(
+        target,
+        status,
+        contact_point=[0.01 * index, 0.0, 0.0248] if status == "ok" else None,
+        displacement_mm=d if status == "ok" else [],
+        force_n=hardness * d + 0.02 if status == "ok" else [],
+        hardness_n_per_mm=hardness if status == "ok" else math.nan,
+        fit_r2=0.999 if status == "ok" else math.nan,
+        t_start=1.0 * index,
+        t_end=1.0 * index + 0.8,
+        extra={"phase_times": {"travel": 0.3, "press": 0.4}},
+    )
+
+
+def test_jsonl_round_trip_keeps_every_key(tmp_path):
+    log = ProbeLog(tmp_path / "probes.jsonl")
+    results = [make_result(0), make_result(1, status="no_contact"), make_result(2, 0.5)]
+    for result in results:
+        log.append(result)
+    records = read_probe_log(log.path)
+    assert [r["index"] for r in records] == [0, 1, 2]
+    for record, result in zip(records, results, strict=True):
+        assert set(RECORD_KEYS) <= set(record)
+        back = record_to_result(record)
+        assert back.status == result.status
+        np.testing.assert_allclose(back.force_n, result.force_n)
+        assert back.extra["phase_times"]["travel"] == 0.3
+        assert back.usable == result.usable
+    assert records[1]["hardness_n_per_mm"] is None  # NaN is written as null, valid JSON
+    for line in log.path.read_text().splitlines():
+        json.loads(line)
+
+
+def test_a_line_cut_by_a_kill_is_dropped_and_truncated(tmp_path):
+    log = ProbeLog(tmp_path / "probes.jsonl")
+    log.append(make_result(0))
+    log.append(make_result(1))
+    with log.path.open("a") as stream:
+        stream.write('{"index": 2, "phase": 1, "tar')
+    with pytest.warns(UserWarning, match="incomplete last line"):
+        assert len(read_probe_log(log.path)) == 2
+    truncate_incomplete_tail(log.path)
+    log.append(make_result(2))
+    assert [r["index"] for r in read_probe_log(log.path)] == [0, 1, 2]
+
+
+def test_corrupt_or_duplicated_lines_are_errors(tmp_path):
+    path = tmp_path / "probes.jsonl"
+    line = json.dumps(result_to_record(make_result(0)))
+    path.write_text(line + "\n" + line + "\n")
+    with pytest.raises(ValueError, match="repeated probe indices"):
+        read_probe_log(path)
+    path.write_text("not json\n" + line + "\n")
+    with pytest.raises(ValueError, match=":1: not a JSON object"):
+        read_probe_log(path)
+
+
+def test_csv_has_the_documented_columns(tmp_path):
+    records = [result_to_record(make_result(i)) for i in range(3)]
+    write_probes_csv(records, tmp_path / "probes.csv")
+    with (tmp_path / "probes.csv").open() as stream:
+        rows = list(csv.DictReader(stream))
+    assert tuple(rows[0]) == CSV_COLUMNS
+    assert [int(r["samples"]) for r in rows] == [11, 11, 11]
+    assert float(rows[2]["hardness_n_per_mm"]) == pytest.approx(0.3)
+
+
+def test_ply_opens_in_open3d_with_the_three_attributes(tmp_path):
+    rng = np.random.default_rng(0)
+    points = rng.random((50, 3))
+    hardness = rng.random(50)
+    explored = np.zeros(50, dtype=bool)
+    explored[[3, 7]] = True
+    path = tmp_path / "hardness_map.ply"
+    write_hardness_map_ply(path, points, hardness, 0.1 * hardness, explored)
+    back = read_hardness_map_ply(path)
+    np.testing.assert_allclose(back["points"], points)
+    np.testing.assert_allclose(back["hardness"], hardness, rtol=1e-6)
+    assert back["explored"].sum() == 2
+    legacy = o3d.io.read_point_cloud(str(path))
+    assert len(legacy.points) == 50
+    with pytest.raises(ValueError, match="hardness has shape"):
+        write_hardness_map_ply(path, points, hardness[:3], hardness, explored)
+
+
+def test_bootstrap_ratio_brackets_the_true_ratio():
+    rng = np.random.default_rng(1)
+    a = rng.normal(1.0, 0.1, 30)
+    b = rng.normal(2.0, 0.2, 30)
+    ratio, low, high = bootstrap_median_ratio(a, b)
+    assert low < ratio < high
+    assert low > 1.8 and high < 2.2
+
+
+def write_session(directory, name, values):
+    directory.mkdir()
+    log = ProbeLog(directory / "probes.jsonl")
+    for i, value in enumerate(values):
+        log.append(make_result(i, float(value)))
+    write_summary(directory / "summary.json", {"object": name})
+    return directory
+
+
+def test_compare_says_cooked_is_harder(tmp_path):
+    rng = np.random.default_rng(2)
+    raw = write_session(tmp_path / "raw", "raw_steak", rng.normal(0.3, 0.03, 20))
+    cooked = write_session(tmp_path / "cooked", "cooked_steak", rng.normal(0.7, 0.07, 20))
+    result = compare_sessions(raw, cooked)
+    assert result.ratio == pytest.approx(0.7 / 0.3, rel=0.1)
+    assert result.verdict.startswith("cooked is harder than raw")
+    assert compare_sessions(cooked, raw).verdict.startswith("cooked is harder than raw")
+    same = write_session(tmp_path / "same", "raw_steak", rng.normal(0.3, 0.03, 20))
+    assert compare_sessions(raw, same).verdict.startswith("no clear difference")
