@@ -1,0 +1,54 @@
+"""The camera system: one depth frame in, the segmented object cloud T0 out.
+
+Input ``camera.point_cloud`` (a Drake PointCloud in the world frame, from the sim or the hardware
+station alike); output ``object_cloud`` (abstract: an
+:class:`~hardprobe.perception.ObjectCloud`, or None until the capture). Rendering a frame costs
+~0.3 s (DESIGN.md 5), so the system pulls its input once: a periodic unrestricted update at or
+after ``capture_time`` segments the frame with :func:`hardprobe.perception.segment_object` and
+stores T0 in the Context. Nothing evaluates the camera during probing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.perception import PointCloud
+from pydrake.systems.framework import LeafSystem
+
+from hardprobe.perception import SegmentationConfig, segment_object
+
+
+class ObjectCloudCamera(LeafSystem):
+    """Segments the raw object cloud T0 (W, m) from the station's camera, once."""
+
+    def __init__(
+        self,
+        config: SegmentationConfig | None = None,
+        capture_time: float = 0.0,
+        period: float = 0.01,
+    ) -> None:
+        super().__init__()
+        self._config = config or SegmentationConfig()
+        self._capture_time = capture_time
+        self._cloud_in = self.DeclareAbstractInputPort(
+            "camera.point_cloud", AbstractValue.Make(PointCloud())
+        )
+        self._state = self.DeclareAbstractState(AbstractValue.Make(None))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._capture)
+        self.DeclareAbstractOutputPort(
+            "object_cloud", lambda: AbstractValue.Make(None), self._output
+        )
+
+    def _capture(self, context, state) -> None:
+        if context.get_abstract_state(self._state).get_value() is not None:
+            return
+        if context.get_time() < self._capture_time:
+            return
+        points = np.asarray(self._cloud_in.Eval(context).xyzs()).T
+        # Pixels with no return are +-inf in a Drake cloud: normal for a camera, not bad input.
+        points = points[np.all(np.isfinite(points), axis=1)]
+        cloud = segment_object(points, self._config)
+        state.get_mutable_abstract_state(self._state).set_value(cloud)
+
+    def _output(self, context, output) -> None:
+        output.set_value(context.get_abstract_state(self._state).get_value())

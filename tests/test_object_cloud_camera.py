@@ -1,0 +1,70 @@
+"""The camera system segments each catalogue object from a rendered frame of the sim station."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from hardprobe.catalogue import CATALOGUE
+from hardprobe.perception import SegmentationConfig
+from hardprobe.station import load_scenario, make_station
+from hardprobe.station.objects import add_object
+from hardprobe.station.scenario import ObjectConfig
+from hardprobe.station.sim_station import camera_pose
+from hardprobe.systems.object_cloud_camera import ObjectCloudCamera
+
+
+def capture(name: str, noise: bool):
+    """Simulates station + camera system for 30 ms; returns (scenario, the captured cloud)."""
+    scenario = load_scenario(
+        data=f"object: {{name: {name}}}\ncamera: {{noise: {{enabled: {str(noise).lower()}}}}}"
+    )
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", make_station(scenario))
+    config = SegmentationConfig(camera_position=tuple(scenario.camera.position))
+    camera = builder.AddNamedSystem("camera", ObjectCloudCamera(config))
+    builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())
+    builder.ExportInput(station.GetInputPort("ur5e.position"), "ur5e.position")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    diagram.GetInputPort("ur5e.position").FixValue(context, scenario.arm.initial_q)
+    camera_context = camera.GetMyContextFromRoot(context)
+    assert camera.get_output_port().Eval(camera_context) is None
+    simulator.AdvanceTo(0.03)
+    return scenario, camera.get_output_port().Eval(camera_context)
+
+
+def true_aabb(name: str):
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(), builder)
+    return add_object(plant, scene_graph, ObjectConfig(name=name)).aabb
+
+
+@pytest.mark.parametrize("name", sorted(CATALOGUE))
+def test_segmented_cloud_is_the_object(name):
+    scenario, cloud = capture(name, noise=False)
+    lo, hi = true_aabb(name)
+    points = cloud.points
+    assert len(points) > 200
+    # No table points: nothing below the object's base, and near z = 0 only inside the footprint.
+    assert points[:, 2].min() > -0.001
+    low = points[points[:, 2] < 0.001]
+    assert np.all((low[:, :2] >= lo[:2] - 0.003) & (low[:, :2] <= hi[:2] + 0.003))
+    # The seen part of the object's bounding box: the top and the camera-facing +x side.
+    assert points[:, 2].max() == pytest.approx(hi[2], abs=0.003)
+    seen_lo, seen_hi = points.min(axis=0), points.max(axis=0)
+    assert np.all(seen_lo[:2] >= lo[:2] - 0.003) and np.all(seen_hi[:2] <= hi[:2] + 0.003)
+    assert seen_hi[0] == pytest.approx(hi[0], abs=0.003)
+    # Normals point out of the object, i.e. towards the camera on every surface it sees.
+    to_camera = camera_pose(scenario.camera).translation() - points
+    assert np.mean(np.sum(cloud.normals * to_camera, axis=1) > 0) > 0.95
+
+
+def test_capture_is_reproducible():
+    _, first = capture("raw_steak", noise=True)
+    _, second = capture("raw_steak", noise=True)
+    np.testing.assert_array_equal(first.points, second.points)
