@@ -63,7 +63,8 @@ def _cmd_cell(args: argparse.Namespace) -> int:
             f"top z {hi[2]:.4f} m"
         )
     print(
-        f"  stylus ball centre at {np.round(p_WB, 4).tolist()} m; cell reads {force:+.3f} N (untared)"
+        f"  stylus ball centre at {np.round(p_WB, 4).tolist()} m; "
+        f"cell reads {force:+.3f} N (untared)"
     )
     print(
         "  station ports: "

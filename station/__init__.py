@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from hardprobe.station.scenario import Scenario, load_scenario
 from pydrake.geometry import Meshcat
 from pydrake.systems.framework import Diagram
+
+from hardprobe.station.scenario import Scenario, load_scenario
 
 
 def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:

@@ -9,10 +9,11 @@ pure function of the input image and the seed, so it is reproducible and holds n
 from __future__ import annotations
 
 import numpy as np
-from hardprobe.station.scenario import DepthNoiseConfig
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F
+
+from hardprobe.station.scenario import DepthNoiseConfig
 
 
 def add_depth_noise(depth: np.ndarray, config: DepthNoiseConfig) -> np.ndarray:

@@ -13,12 +13,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from hardprobe.catalogue import resolve_object
-from hardprobe.station.parsing import make_parser
-from hardprobe.station.scenario import ObjectConfig
 from pydrake.geometry import Box, Capsule, Convex, Cylinder, Ellipsoid, Mesh, SceneGraph, Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
+
+from hardprobe.catalogue import resolve_object
+from hardprobe.station.parsing import make_parser
+from hardprobe.station.scenario import ObjectConfig
 
 #: The probing area on the table (W, m): a 30 cm square around the table centre, 20 cm high,
 #: where the arm reaches every probe direction (README, "The cell").

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from hardprobe.catalogue import models_dir
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
+
+from hardprobe.catalogue import models_dir
 
 
 def make_parser(plant: MultibodyPlant) -> Parser:

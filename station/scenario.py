@@ -13,6 +13,8 @@ import numpy as np
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
+from hardprobe.hardware.config import HardwareConfig
+
 #: ur_rtde joint order; q = [0, -pi/2, pi/2, -pi/2, -pi/2, 0] holds the tool pointing down.
 UR5E_JOINTS: tuple[str, ...] = ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6")
 
@@ -98,7 +100,8 @@ class LoadCellConfig:
 
 @dc.dataclass
 class Scenario:
-    """A whole cell. ``driver`` is ``sim`` (hydroelastic simulation) or ``hardware``."""
+    """A whole cell. ``driver`` is ``sim`` (hydroelastic simulation) or ``hardware`` (the real
+    cell of ``hardware``: UR5e over RTDE, load cell, camera; see ``hardware/cell.yaml``)."""
 
     driver: str = "sim"
     plant_config: MultibodyPlantConfig = dc.field(default_factory=MultibodyPlantConfig)
@@ -107,6 +110,7 @@ class Scenario:
     camera: CameraConfig = dc.field(default_factory=CameraConfig)
     load_cell: LoadCellConfig = dc.field(default_factory=LoadCellConfig)
     ball_resolution_hint: float = 0.00025
+    hardware: HardwareConfig = dc.field(default_factory=HardwareConfig)
 
     def __post_init__(self) -> None:
         if self.driver not in ("sim", "hardware"):

@@ -10,11 +10,6 @@ Built as one Diagram whose exported ports are exactly the station contract of DE
 from __future__ import annotations
 
 import numpy as np
-from hardprobe.station.depth_noise import DepthNoise
-from hardprobe.station.objects import add_object
-from hardprobe.station.parsing import make_parser
-from hardprobe.station.scenario import UR5E_JOINTS, CameraConfig, Scenario
-from hardprobe.systems.stylus_force_sensor import StylusForceSensor
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
     ClippingRange,
@@ -42,6 +37,12 @@ from pydrake.systems.primitives import (
     StateInterpolatorWithDiscreteDerivative,
 )
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+from hardprobe.station.depth_noise import DepthNoise
+from hardprobe.station.objects import add_object
+from hardprobe.station.parsing import make_parser
+from hardprobe.station.scenario import UR5E_JOINTS, CameraConfig, Scenario
+from hardprobe.systems.stylus_force_sensor import StylusForceSensor
 
 RENDERER = "vtk"
 

@@ -12,9 +12,10 @@ held at the cell's rate, as a real transmitter's.
 from __future__ import annotations
 
 import numpy as np
-from hardprobe.station.scenario import LoadCellConfig
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import BasicVector, LeafSystem
+
+from hardprobe.station.scenario import LoadCellConfig
 
 
 def noise_sample(seed: int, sample_index: int) -> float:

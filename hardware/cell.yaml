@@ -1,0 +1,78 @@
+# The real cell: a scenario for `driver: hardware` (DESIGN.md 7). Units: m, rad, s, N, Hz.
+# Load the hardware part with hardprobe.hardware.config.load_hardware_config("cell.yaml");
+# the other scenario sections (object, arm, ...) keep their defaults here.
+driver: hardware
+hardware:
+  # Station I/O period (s): robot polling, servoJ commands and force publishing, 125 Hz.
+  control_period: 0.008
+  robot:
+    # Controller address. The dashboard (29999), script (30003) and RTDE (30004) ports are
+    # probed with a real handshake first, so a wrong IP fails in connect_timeout s per port.
+    ip: 192.168.1.10
+    connect_timeout: 2.0
+    # RTDE output rate requested from the controller (e-Series: 500 Hz).
+    rtde_frequency: 500.0
+    # The controller timestamp may stand still this long before the data counts as stale (s).
+    stale_timeout: 0.05
+    # Controller-side RTDE input watchdog (Hz): if the host stops writing for 1/f s, the
+    # controller stops the program and the arm. The stop of last resort on a dead link.
+    watchdog_min_frequency: 20.0
+    # Rate of the driver's supervisor thread: link, freshness and safety checks (Hz).
+    supervisor_rate: 250.0
+    # Ball centre in the flange frame, UR pose [x, y, z, rx, ry, rz]: 25 mm cell + 50 mm stylus
+    # (models/stylus.sdf).
+    tcp: [0.0, 0.0, 0.075, 0.0, 0.0, 0.0]
+    # Load cell 0.08 kg + stylus 0.01 kg, centre of mass ~20 mm along tool z (models/stylus.sdf).
+    payload_mass: 0.09
+    payload_cog: [0.0, 0.0, 0.02]
+    # Joint speed cap for servoJ targets (rad/s); the UR5e's limit is pi.
+    max_joint_speed: 3.141592653589793
+    # servoJ smoothing: lookahead time (s, 0.03..0.2) and proportional gain (100..2000).
+    servo_lookahead_time: 0.1
+    servo_gain: 300.0
+    # Deceleration of a commanded stop (servoStop, stopJ; rad/s^2).
+    stop_deceleration: 10.0
+  load_cell:
+    # Serial device of the transmitter (pyserial URL also accepted for the ascii backend).
+    port: /dev/ttyUSB0
+    # ascii: send ascii_query + CR LF, read one number a line; modbus: Modbus RTU.
+    protocol: modbus
+    baud: 115200
+    # A read slower than this is a cell_timeout fault (s).
+    timeout: 0.05
+    # Modbus RTU: slave address, first register of the signed 32-bit value (high word first),
+    # function 3 (holding) or 4 (input registers).
+    slave_address: 1
+    register: 0
+    modbus_function: 3
+    # ASCII: the query line the transmitter answers with one reading.
+    ascii_query: READ
+    # Force (N, compression positive) = sign * newtons_per_raw * (raw - tare).
+    newtons_per_raw: 0.001
+    sign: 1.0
+    # Readings averaged for the tare, taken when the station starts (stylus free!).
+    tare_samples: 50
+    # Polling rate, and the achieved rate below which the cell faults (cell_rate), Hz.
+    poll_hz: 250.0
+    min_rate_hz: 50.0
+  force_watchdog:
+    # Independent over-force stop (N), just under the 1 kg cell's 9.81 N capacity; the probe
+    # controller's 8 N press limit acts first.
+    limit: 9.0
+    # Watchdog thread rate (Hz) and the oldest cell sample it accepts (s).
+    rate: 500.0
+    max_sample_age: 0.1
+  camera:
+    # replay (a .ply/.pcd capture, always available), realsense (pyrealsense2) or percipio
+    # (the vendor's pcammls SDK).
+    backend: replay
+    # The capture to replay (replay backend only); points in the camera frame C, metres.
+    file: captures/t0.ply
+    # Extrinsics: camera pose in the world frame W, [x, y, z, roll, pitch, yaw] (m, rad).
+    X_WC: [0.5, 0.0, 0.45, 0.0, 0.0, 0.0]
+    # Device serial ("" = first device found) and depth stream size (pixels).
+    serial: ""
+    width: 640
+    height: 480
+    # Accepted depth range (m): points outside it are dropped.
+    depth_range: [0.15, 2.0]

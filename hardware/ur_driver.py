@@ -1,0 +1,313 @@
+"""The UR5e over ``ur_rtde``: guarded connection, a supervisor thread, servoJ and safe stops.
+
+Facts this follows (DESIGN.md 7): the ``ur_rtde`` constructors hold the GIL and block forever
+on a silent peer, so :func:`probe_controller` first checks every port with a timeout and a
+real handshake (the dashboard greeting, an RTDE protocol-version reply). After a link drop
+``getActualQ()`` keeps returning the last values, so the supervisor checks ``isConnected()``
+and that the controller ``timestamp`` advances, every cycle. A protective or emergency stop is
+reported, never unlocked. The stop of last resort is the controller-side RTDE input watchdog
+configured at connect: once the driver faults it stops writing, and the controller stops the
+program within 1/``watchdog_min_frequency`` s. ``ur_rtde`` calls that wait for the controller
+(stopJ, servoStop) are only made while the link is healthy; otherwise the driver sends the
+dashboard ``stop`` over its own socket with a timeout.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import socket
+import struct
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hardprobe.hardware.config import RobotConfig
+from hardprobe.hardware.faults import FaultError
+
+DASHBOARD_PORT, SCRIPT_PORT, RTDE_PORT = 29999, 30003, 30004
+RUNTIME_PLAYING = 2
+SAFETY_BIT_PROTECTIVE, SAFETY_BIT_EMERGENCY = 2, 7
+SAFETY_BITS_EMERGENCY = (1 << 5) | (1 << 6) | (1 << 7)  # system, robot, any emergency stop
+RECEIVE_VARIABLES = [
+    "timestamp",
+    "actual_q",
+    "actual_qd",
+    "robot_mode",
+    "safety_mode",
+    "safety_status_bits",
+    "runtime_state",
+    "robot_status_bits",
+]
+
+
+@dataclass(frozen=True)
+class RobotSample:
+    """One reading of the controller: ``host_time`` (time.monotonic, s), controller
+    ``timestamp`` (s since its start), joint positions ``q`` (rad) and velocities ``qd``."""
+
+    host_time: float
+    timestamp: float
+    q: np.ndarray
+    qd: np.ndarray
+    safety_status_bits: int
+    runtime_state: int
+
+
+def _recv_until(sock: socket.socket, n: int, deadline: float) -> bytes:
+    data = b""
+    while len(data) < n:
+        sock.settimeout(max(1e-3, deadline - time.monotonic()))
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            raise ConnectionError("closed by the peer")
+        data += chunk
+    return data
+
+
+def probe_controller(ip: str, timeout: float) -> None:
+    """Checks that a live UR controller answers at ``ip`` within ``timeout`` s per port.
+
+    Raises ValueError for a malformed address and ConnectionError (with the port and the
+    reason) when a port is closed, unreachable or accepts but stays silent.
+    """
+    try:
+        ipaddress.ip_address(ip)
+    except ValueError:
+        raise ValueError(f"robot ip {ip!r} is not an IPv4/IPv6 address") from None
+    names = {DASHBOARD_PORT: "dashboard", SCRIPT_PORT: "script", RTDE_PORT: "RTDE"}
+    for port, name in names.items():
+        deadline = time.monotonic() + timeout
+        try:
+            with socket.create_connection((ip, port), timeout=timeout) as s:
+                if port == DASHBOARD_PORT:
+                    greeting = b""
+                    while b"\n" not in greeting:
+                        greeting += _recv_until(s, 1, deadline)
+                    if b"Dashboard" not in greeting:
+                        raise ConnectionError(f"unexpected greeting {greeting!r}")
+                elif port == RTDE_PORT:
+                    s.sendall(struct.pack(">HBH", 5, ord("V"), 2))
+                    size, kind = struct.unpack(">HB", _recv_until(s, 3, deadline))
+                    body = _recv_until(s, size - 3, deadline)
+                    if chr(kind) != "V" or not body or body[0] != 1:
+                        raise ConnectionError("the controller refused RTDE protocol version 2")
+        except TimeoutError:
+            raise ConnectionError(
+                f"UR controller {ip}: the {name} port {port} did not answer within {timeout} s"
+                " (wrong robot ip, firewall, or a hung controller)"
+            ) from None
+        except OSError as e:
+            raise ConnectionError(
+                f"UR controller {ip}: cannot use the {name} port {port}: {e.strerror or e}"
+                " (check robot ip, network cable, and that the robot is powered on)"
+            ) from None
+
+
+def dashboard_stop(ip: str, timeout: float) -> bool:
+    """Sends the dashboard ``stop`` (stops the program and the arm) with a timeout.
+
+    Own socket, never ur_rtde's client, so a hung controller cannot block the caller. Returns
+    True when the controller confirmed.
+    """
+    try:
+        deadline = time.monotonic() + timeout
+        with socket.create_connection((ip, DASHBOARD_PORT), timeout=timeout) as s:
+            reply = b""
+            while reply.count(b"\n") < 1:
+                reply += _recv_until(s, 1, deadline)
+            s.sendall(b"stop\n")
+            reply = b""
+            while b"\n" not in reply:
+                reply += _recv_until(s, 1, deadline)
+            return reply.strip().lower().startswith(b"stopped")
+    except OSError:
+        return False
+
+
+class UrDriver:
+    """The UR5e as the station sees it: ``connect``, ``sample``, ``servo_j``, ``stop``, ``close``.
+
+    A supervisor thread reads the controller at ``supervisor_rate``, checks link, freshness
+    and safety state, kicks the controller watchdog while all is well, and on the first fault
+    stops the arm and latches the fault: every later motion call raises :class:`FaultError`.
+    """
+
+    def __init__(self, config: RobotConfig) -> None:
+        config.validate()
+        self.config = config
+        self._lock = threading.RLock()
+        self._receive = None
+        self._control = None
+        self._fault: FaultError | None = None
+        self._sample: RobotSample | None = None
+        self._last_ts_change = 0.0
+        self._last_target: np.ndarray | None = None
+        self._last_servo_time = 0.0
+        self._running = False
+        self._thread: threading.Thread | None = None
+        self.fault_time: float | None = None
+
+    # --- connection ----------------------------------------------------------------------------
+    def connect(self) -> RobotSample:
+        """Probes the ports, connects both interfaces, sets TCP, payload and the watchdog."""
+        import rtde_control
+        import rtde_receive
+
+        c = self.config
+        probe_controller(c.ip, c.connect_timeout)
+        try:
+            self._receive = rtde_receive.RTDEReceiveInterface(
+                c.ip, c.rtde_frequency, RECEIVE_VARIABLES
+            )
+            self._control = rtde_control.RTDEControlInterface(c.ip, c.rtde_frequency)
+            ok = self._control.setTcp(list(c.tcp)) and self._control.setPayload(
+                c.payload_mass, list(c.payload_cog)
+            )
+            if not (ok and self._control.setWatchdog(c.watchdog_min_frequency)):
+                raise ConnectionError(
+                    f"UR controller {c.ip}: setting TCP, payload or watchdog failed"
+                )
+            sample = self._read()
+            self._check(sample)
+        except BaseException:
+            self.close()
+            raise
+        self._running = True
+        self._thread = threading.Thread(target=self._supervise, name="ur-supervisor", daemon=True)
+        self._thread.start()
+        return sample
+
+    def close(self) -> None:
+        """Stops the supervisor, halts servoing if the link is healthy and disconnects."""
+        self._running = False
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        with self._lock:
+            if self._control is not None and self._fault is None and self._link_healthy():
+                self._control.servoStop(self.config.stop_deceleration)
+                self._control.stopScript()
+            # ur_rtde's destructors disconnect (each waits 0.5 s); an explicit disconnect()
+            # before them would wait twice.
+            self._control = self._receive = None
+
+    # --- reading and checking ---------------------------------------------------------------
+    def _read(self) -> RobotSample:
+        r = self._receive
+        now = time.monotonic()
+        sample = RobotSample(
+            host_time=now,
+            timestamp=r.getTimestamp(),
+            q=np.array(r.getActualQ(), float),
+            qd=np.array(r.getActualQd(), float),
+            safety_status_bits=int(r.getSafetyStatusBits()),
+            runtime_state=int(r.getRuntimeState()),
+        )
+        if self._sample is None or sample.timestamp != self._sample.timestamp:
+            self._last_ts_change = now
+        self._sample = sample
+        return sample
+
+    def _link_healthy(self) -> bool:
+        return (
+            self._receive is not None
+            and self._receive.isConnected()
+            and self._control.isConnected()
+            and time.monotonic() - self._last_ts_change <= self.config.stale_timeout
+        )
+
+    def _check(self, s: RobotSample) -> None:
+        c = self.config
+        if not (self._receive.isConnected() and self._control.isConnected()):
+            raise FaultError("link_lost", f"the RTDE connection to {c.ip} is closed")
+        age = s.host_time - self._last_ts_change
+        if age > c.stale_timeout:
+            raise FaultError(
+                "stale_data",
+                f"controller timestamp {s.timestamp:.3f} s has not advanced for {age * 1e3:.0f} ms"
+                f" (limit {c.stale_timeout * 1e3:.0f} ms): silent or stalled controller",
+            )
+        if s.safety_status_bits & SAFETY_BITS_EMERGENCY:
+            raise FaultError("emergency_stop", "the robot is emergency stopped")
+        if s.safety_status_bits & (1 << SAFETY_BIT_PROTECTIVE):
+            raise FaultError(
+                "protective_stop",
+                "the robot is protective stopped; inspect the cell and unlock it on the pendant",
+            )
+        if s.runtime_state != RUNTIME_PLAYING:
+            raise FaultError(
+                "program_not_running",
+                f"the ur_rtde control script is not running (runtime state {s.runtime_state})",
+            )
+
+    def _supervise(self) -> None:
+        period = 1.0 / self.config.supervisor_rate
+        next_t = time.monotonic()
+        while self._running:
+            next_t += period
+            time.sleep(max(0.0, next_t - time.monotonic()))
+            with self._lock:
+                if self._fault is not None or self._receive is None:
+                    continue
+                try:
+                    self._check(self._read())
+                    self._control.kickWatchdog()
+                except FaultError as fault:
+                    self._latch(fault)
+
+    def _latch(self, fault: FaultError) -> None:
+        """Records the first fault and halts the arm by the fastest path that cannot hang."""
+        if self._fault is not None:
+            return
+        self._fault = fault
+        self.fault_time = time.monotonic()
+        if fault.kind in ("link_lost", "stale_data"):
+            dashboard_stop(self.config.ip, timeout=0.2)
+        elif fault.kind not in ("protective_stop", "emergency_stop", "program_not_running"):
+            self._halt()
+
+    def _halt(self) -> None:
+        a = self.config.stop_deceleration
+        if not (self._link_healthy() and self._control.servoStop(a) and self._control.stopJ(a)):
+            dashboard_stop(self.config.ip, timeout=0.2)
+
+    # --- the station's calls ---------------------------------------------------------------
+    @property
+    def fault(self) -> FaultError | None:
+        """The latched fault, or None."""
+        return self._fault
+
+    def sample(self) -> RobotSample:
+        """The newest reading; raises the latched :class:`FaultError`."""
+        with self._lock:
+            if self._fault is not None:
+                raise self._fault
+            if self._sample is None:
+                raise RuntimeError("UrDriver.sample() before connect()")
+            return self._sample
+
+    def servo_j(self, q: np.ndarray, period: float) -> None:
+        """Servos towards joint target ``q`` (rad, ur_rtde order) for ``period`` s.
+
+        The step from the previous target is limited to ``max_joint_speed * period`` per joint;
+        a non-finite or wrongly sized target is a ValueError.
+        """
+        q = np.asarray(q, float).reshape(-1)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"servo_j needs 6 finite joint positions, got {q}")
+        with self._lock:
+            if self._fault is not None:
+                raise self._fault
+            base = self._last_target if self._last_target is not None else self._sample.q
+            step = self.config.max_joint_speed * period
+            q = base + np.clip(q - base, -step, step)
+            self._control.servoJ(
+                list(q), 0.0, 0.0, period, self.config.servo_lookahead_time, self.config.servo_gain
+            )
+            self._last_target = q
+
+    def stop(self, kind: str, message: str) -> None:
+        """Stops the arm now and latches fault ``kind`` (over-force, cell timeout, user)."""
+        with self._lock:
+            self._latch(FaultError(kind, message))

@@ -1,0 +1,120 @@
+"""Starts a fake controller (and its fake load cell) as a subprocess and talks to it.
+
+Every fake binds its own loopback address 127.0.0.x (the UR ports are fixed), reports events
+as JSON lines, and is killed by :meth:`FakeController.close` (use it from a fixture finalizer).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+FAKE_UR = Path(__file__).with_name("fake_ur.py")
+_hosts = itertools.count(20 + os.getpid() % 100)
+
+
+def next_loopback() -> str:
+    """A loopback address no other fake of this process uses."""
+    return f"127.0.0.{next(_hosts) % 230 + 20}"
+
+
+class FakeController:
+    """A running ``fake_ur.py``; ``events`` grows as the fake reports."""
+
+    def __init__(
+        self,
+        *,
+        block: dict | None = None,
+        load_cell: str | None = None,
+        q0: list[float] | None = None,
+        extra: list[str] | None = None,
+    ) -> None:
+        self.host = next_loopback()
+        args = [sys.executable, str(FAKE_UR), "--host", self.host]
+        if block:
+            args += ["--block", json.dumps(block)]
+        if load_cell:
+            args += ["--load-cell", load_cell]
+        if q0 is not None:
+            args += ["--q0", json.dumps(q0)]
+        args += extra or []
+        self.events: list[dict] = []
+        self._cond = threading.Condition()
+        self.proc = subprocess.Popen(
+            args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1
+        )
+        threading.Thread(target=self._read, daemon=True).start()
+        ready = self.wait_for("ready", timeout=10.0)
+        self.cell_port: str | None = ready.get("cell_port")
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            with self._cond:
+                self.events.append(json.loads(line))
+                self._cond.notify_all()
+
+    def wait_for(self, event: str, timeout: float, where=lambda e: True, after: float = 0.0):
+        """The first event named ``event`` (stamped after ``after``) matching ``where``."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while True:
+                for e in self.events:
+                    if e["event"] == event and e["t"] >= after and where(e):
+                        return e
+                left = deadline - time.monotonic()
+                if left <= 0 or self.proc.poll() is not None:
+                    raise TimeoutError(f"fake at {self.host}: no {event!r} event in {timeout} s")
+                self._cond.wait(left)
+
+    def named(self, event: str) -> list[dict]:
+        with self._cond:
+            return [e for e in self.events if e["event"] == event]
+
+    def send(self, **msg) -> None:
+        self.proc.stdin.write(json.dumps(msg) + "\n")
+        self.proc.stdin.flush()
+
+    def fault(self, kind: str) -> float:
+        """Injects a fault; returns its time (time.monotonic, as the fake stamped it)."""
+        t = time.monotonic()
+        self.send(cmd="fault", kind=kind)
+        return self.wait_for("fault", 5.0, where=lambda e: e["kind"] == kind, after=t)["t"]
+
+    def state(self) -> dict:
+        t = time.monotonic()
+        self.send(cmd="state")
+        return self.wait_for("state", 5.0, after=t)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            with contextlib.suppress(OSError, ValueError):
+                self.send(cmd="quit")
+            try:
+                self.proc.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5.0)
+
+
+@contextlib.contextmanager
+def time_limit(seconds: int):
+    """Fails the enclosed block with TimeoutError after ``seconds`` (SIGALRM, main thread)."""
+
+    def on_alarm(signum, frame):
+        raise TimeoutError(f"test exceeded its {seconds} s limit")
+
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)

@@ -1,0 +1,110 @@
+"""Hardware configuration, the documented cell.yaml, camera backends and import hygiene."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from hardprobe.hardware import camera as camera_module
+from hardprobe.hardware.camera import ReplayBackend, X_WC_of, open_camera
+from hardprobe.hardware.config import (
+    CameraHardwareConfig,
+    HardwareConfig,
+    LoadCellHardwareConfig,
+    RobotConfig,
+    load_hardware_config,
+)
+
+HARDWARE = Path(camera_module.__file__).parent
+
+
+def _leaf_fields(cls, prefix=""):
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(f.type) or isinstance(f.default_factory, type):
+            yield from _leaf_fields(f.default_factory, prefix + f.name + ".")
+        else:
+            yield prefix + f.name
+
+
+def test_the_example_cell_yaml_loads_and_documents_every_field():
+    config = load_hardware_config()
+    assert config.robot.tcp == [0.0, 0.0, 0.075, 0.0, 0.0, 0.0]
+    assert config.robot.payload_mass == pytest.approx(0.09)
+    text = (HARDWARE / "cell.yaml").read_text()
+    lines = text.splitlines()
+    for name in _leaf_fields(HardwareConfig):
+        key = name.rsplit(".", 1)[-1] + ":"
+        where = [i for i, ln in enumerate(lines) if ln.strip().startswith(key)]
+        assert where, f"cell.yaml lacks {name}"
+        # a comment heads the group of at most 3 keys this key belongs to
+        above = [ln.strip() for ln in lines[max(0, where[0] - 3) : where[0]]]
+        assert any(ln.startswith("#") for ln in above), f"cell.yaml does not document {name}"
+
+
+def test_bad_values_are_value_errors_with_the_field_name():
+    with pytest.raises(ValueError, match="load_cell.protocol"):
+        load_hardware_config(data="hardware: {load_cell: {protocol: usb}}")
+    with pytest.raises(ValueError, match="max_joint_speed"):
+        RobotConfig(max_joint_speed=4.0)
+    with pytest.raises(ValueError, match="sign"):
+        LoadCellHardwareConfig(sign=2.0)
+    with pytest.raises(ValueError, match="camera.backend"):
+        CameraHardwareConfig(backend="kinect")
+
+
+def test_replay_reads_ply_and_pcd_and_the_extrinsics_move_it_to_world(tmp_path):
+    pts = np.array([[0.1, 0.2, 0.6], [-0.1, 0.0, 0.5], [0.0, 0.05, 0.55]])
+    pcd = o3d.geometry.PointCloud()
+    pcd.points = o3d.utility.Vector3dVector(pts)
+    for suffix in (".ply", ".pcd"):
+        path = tmp_path / f"cap{suffix}"
+        o3d.io.write_point_cloud(str(path), pcd)
+        cap = open_camera(CameraHardwareConfig(backend="replay", file=str(path))).capture()
+        np.testing.assert_allclose(cap.points_C, pts, atol=1e-6)
+        assert cap.depth_m.shape == (0, 0)
+    X_WC = X_WC_of(CameraHardwareConfig(X_WC=[1.0, 2.0, 3.0, 0.0, 0.0, np.pi / 2]))
+    np.testing.assert_allclose(X_WC.multiply([1.0, 0.0, 0.0]), [1.0, 3.0, 3.0], atol=1e-12)
+
+
+def test_replay_errors_are_clear(tmp_path):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        ReplayBackend(tmp_path / "missing.ply")
+    with pytest.raises(ValueError, match=".ply or .pcd"):
+        ReplayBackend(tmp_path / "cloud.xyz")
+    with pytest.raises(ValueError, match="needs camera.file"):
+        open_camera(CameraHardwareConfig(backend="replay", file=""))
+
+
+@pytest.mark.parametrize(("backend", "module"), [("realsense", "pyrealsense2"),
+                                                  ("percipio", "pcammls")])  # fmt: skip
+def test_missing_camera_sdks_give_an_install_hint(backend, module):
+    code = (
+        f"import sys; sys.modules[{module!r}] = None\n"
+        "from hardprobe.hardware.camera import open_camera\n"
+        "from hardprobe.hardware.config import CameraHardwareConfig\n"
+        f"try:\n    open_camera(CameraHardwareConfig(backend={backend!r}))\n"
+        "except ImportError as e:\n    print(e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert f"camera backend '{backend}' needs" in out.stdout, out.stderr
+
+
+def test_the_hardware_path_never_imports_the_simulation_station():
+    code = (
+        "import sys\n"
+        "import hardprobe.hardware.station\n"
+        "bad = [m for m in sys.modules if m.startswith('hardprobe.station')]\n"
+        "print(bad)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+    for source in HARDWARE.glob("*.py"):
+        text = source.read_text()
+        for name in ("contact_results", "body_poses", "query_object", "MultibodyPlant"):
+            assert name not in text, f"{source.name} mentions the sim-only {name}"

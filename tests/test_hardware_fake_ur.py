@@ -1,0 +1,140 @@
+"""The fake UR controller against the unmodified ur_rtde 1.6.5 client (loopback only).
+
+These prove the fake speaks the real protocols: ur_rtde's own RTDEReceiveInterface and
+RTDEControlInterface connect, negotiate, upload their control script, read joints and command
+motion, and the kinematic arm moves at the commanded speeds.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import rtde_control
+import rtde_receive
+from fakes.harness import FakeController, time_limit
+
+Q0 = [0.0, -1.9, 1.9, -1.571, -1.571, 0.0]
+
+
+def _wait_until(condition, timeout: float = 0.3) -> None:
+    """Waits (bounded) for a receive interface's cached state, which lags a few packets."""
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.005)
+
+
+@pytest.fixture
+def fake():
+    f = FakeController(q0=Q0)
+    yield f
+    f.close()
+
+
+@pytest.fixture
+def clients(fake):
+    opened = []
+    with time_limit(30):
+        r = rtde_receive.RTDEReceiveInterface(fake.host, 500.0)
+        opened.append(r)
+        c = rtde_control.RTDEControlInterface(fake.host, 500.0)
+        opened.append(c)
+    yield r, c
+    opened.clear()  # ur_rtde's destructors disconnect
+
+
+def test_receive_interface_reads_the_fake_joints_and_a_running_clock(fake):
+    with time_limit(20):
+        r = rtde_receive.RTDEReceiveInterface(fake.host, 500.0)
+        try:
+            assert r.isConnected()
+            np.testing.assert_allclose(r.getActualQ(), Q0, atol=1e-12)
+            t0 = r.getTimestamp()
+            time.sleep(0.1)
+            assert 0.08 < r.getTimestamp() - t0 < 0.15
+            assert r.getRuntimeState() == 1  # stopped: no program yet
+            assert not r.isProtectiveStopped()
+        finally:
+            del r  # the destructor disconnects
+    outputs = fake.named("rtde_outputs")[0]["names"]
+    assert "actual_q" in outputs and "safety_status_bits" in outputs  # ur_rtde's default recipe
+
+
+def test_an_unknown_output_name_is_answered_not_found_as_ur_rtde_expects(fake):
+    with time_limit(20), pytest.raises(RuntimeError, match=r"not found by the controller.*no_such"):
+        rtde_receive.RTDEReceiveInterface(fake.host, 500.0, ["timestamp", "no_such_field"])
+
+
+def test_control_interface_uploads_its_script_and_moves_at_the_commanded_speed(fake, clients):
+    r, c = clients
+    started = fake.named("program_started")
+    assert started and started[0]["name"] == "rtde_control" and started[0]["reg_offset"] == 0
+    assert c.isProgramRunning()
+    target = list(Q0)
+    target[0] += 0.2
+    t0 = time.monotonic()
+    with time_limit(10):
+        assert c.moveJ(target, 0.5, 1.0)
+    elapsed = time.monotonic() - t0
+    _wait_until(lambda: np.allclose(r.getActualQ(), target, atol=1e-9))
+    np.testing.assert_allclose(r.getActualQ(), target, atol=1e-9)
+    # 0.2 rad with a = 1 rad/s^2 never reaches 0.5 rad/s: triangle, t = 2 sqrt(d / a)
+    assert elapsed == pytest.approx(2 * np.sqrt(0.2 / 1.0), rel=0.1)
+
+
+def test_tcp_payload_and_a_straight_movel(fake, clients):
+    r, c = clients
+    with time_limit(20):
+        assert c.setTcp([0.0, 0.0, 0.075, 0.0, 0.0, 0.0])
+        assert c.setPayload(0.09, [0.0, 0.0, 0.02])
+        state = fake.state()
+        np.testing.assert_allclose(state["tcp"], [0, 0, 0.075, 0, 0, 0])
+        assert state["payload"][0] == pytest.approx(0.09)
+        np.testing.assert_allclose(c.getTCPOffset(), [0, 0, 0.075, 0, 0, 0])
+        pose = np.array(r.getActualTCPPose())
+        target = pose.copy()
+        target[2] -= 0.02
+        t0 = time.monotonic()
+        assert c.moveL(list(target), 0.05, 1.0)
+        elapsed = time.monotonic() - t0
+    _wait_until(lambda: np.allclose(r.getActualTCPPose(), target, atol=1e-6))
+    np.testing.assert_allclose(r.getActualTCPPose(), target, atol=1e-6)
+    # 20 mm at 50 mm/s with 1 m/s^2 ramps: 0.4 s + 0.05 s
+    assert elapsed == pytest.approx(0.45, rel=0.15)
+
+
+def test_servoj_follows_a_streamed_target_and_servostop_halts(fake, clients):
+    r, c = clients
+    q = np.array(Q0)
+    with time_limit(20):
+        for k in range(100):
+            t = c.initPeriod()
+            q[0] = Q0[0] + 0.002 * k
+            c.servoJ(list(q), 0.0, 0.0, 0.008, 0.1, 300)
+            c.waitPeriod(t)
+        time.sleep(0.05)
+        assert r.getActualQ()[0] == pytest.approx(q[0], abs=1e-4)
+        assert c.servoStop(5.0)
+    halted = fake.wait_for("halted", 2.0)
+    assert halted["q"][0] == pytest.approx(q[0], abs=2e-3)
+
+
+def test_async_movel_is_halted_by_the_rtde_watchdog_when_the_host_stops_writing(fake, clients):
+    r, c = clients
+    with time_limit(20):
+        assert c.setWatchdog(20.0)
+        c.kickWatchdog()
+        pose = np.array(r.getActualTCPPose())
+        target = pose.copy()
+        target[2] -= 0.1
+        assert c.moveL(list(target), 0.01, 1.0, True)
+        t_last_write = time.monotonic()
+        fake.wait_for("moving", 2.0)
+        watchdog = fake.wait_for("watchdog", 2.0)
+        halted = fake.wait_for("halted", 2.0, after=watchdog["t"] - 0.01)
+    assert 0.045 < watchdog["t"] - t_last_write < 0.08  # 1 / 20 Hz, plus the fake's cycle
+    assert halted["t"] - watchdog["t"] < 0.02
+    _wait_until(lambda: not c.isProgramRunning())
+    assert not c.isProgramRunning()
+    assert abs(r.getActualTCPPose()[2] - pose[2]) < 0.002  # 10 mm/s for ~50 ms
