@@ -47,6 +47,9 @@ class ArmConfig:
     initial_q: list[float] = dc.field(default_factory=lambda: [0.0, -1.9, 1.9, -1.571, -1.571, 0.0])
     kp: list[float] = dc.field(default_factory=lambda: [2e5, 2e5, 1e5, 2e4, 2e4, 2e4])
     kd: list[float] = dc.field(default_factory=lambda: [2e3, 2e3, 1e3, 1e2, 1e2, 1e2])
+    #: Period of ``ur5e.position`` commands (s): the UR5e's 500 Hz servo rate. The sim's command
+    #: interpolator differentiates at this period; the probe controller runs at it.
+    command_period: float = 0.002
 
 
 @dc.dataclass

@@ -120,7 +120,7 @@ def make_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diag
     interpolator = builder.AddNamedSystem(
         "ur5e.command_interpolator",
         StateInterpolatorWithDiscreteDerivative(
-            6, scenario.plant_config.time_step, suppress_initial_transient=True
+            6, scenario.arm.command_period, suppress_initial_transient=True
         ),
     )
     builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(arm))

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from hardprobe.frames import DIRECTION_NAMES
 
 #: Probe end states (DESIGN.md 8); hardware faults use their own names (e.g. ``fault:link_lost``).

@@ -1,0 +1,105 @@
+"""IK per probe direction: standoff pose accuracy, unreachable targets, the Cartesian line."""
+
+import numpy as np
+import pytest
+
+from hardprobe.frames import direction_vector
+from hardprobe.station.scenario import Scenario
+from hardprobe.systems.probe_ik import ProbeIk
+
+#: A 20 x 20 x 12 cm box on the table. With the default base (x = -0.40 m, yawed pi) the
+#: x+ direction (stylus pointing away from the base) is reachable only for faces at x >~ 0,
+#: so the box stands at x = 0..0.2 m.
+BOX_MIN = np.array([0.0, -0.1, 0.0])
+BOX_MAX = np.array([0.2, 0.1, 0.12])
+Q_START = np.array([0.0, -1.9, 1.9, -1.571, -1.571, 0.0])
+STANDOFF = 0.015
+
+
+@pytest.fixture(scope="module")
+def ik():
+    return ProbeIk(Scenario(), (BOX_MIN, BOX_MAX))
+
+
+def random_face_targets(n: int, seed: int = 0):
+    """Points on the five probed faces (the bottom face does not exist for probing); side
+    targets at least 6 cm up (the wrist housing needs the room above the table)."""
+    rng = np.random.default_rng(seed)
+    names = ("x+", "x-", "y+", "y-", "z-")
+    for i in range(n):
+        name = names[i % 5]
+        u = direction_vector(name)
+        p = rng.uniform(BOX_MIN + 0.01, BOX_MAX - 0.01)
+        if name == "z-":
+            p[2] = BOX_MAX[2]
+        else:
+            p[2] = rng.uniform(0.06, BOX_MAX[2] - 0.01)
+            axis = int(np.flatnonzero(u)[0])
+            p[axis] = BOX_MIN[axis] if u[axis] > 0 else BOX_MAX[axis]
+        yield name, p
+
+
+@pytest.mark.parametrize(("name", "point"), list(random_face_targets(50)))
+def test_standoff_pose_on_every_face(ik, name, point):
+    u = direction_vector(name)
+    p_goal = point - STANDOFF * u
+    q = ik.solve(p_goal, u, Q_START)
+    assert q is not None, f"{name} at {point} reported unreachable"
+    X = ik.ball_pose(q)
+    assert np.linalg.norm(X.translation() - p_goal) < 0.5e-3
+    angle = np.degrees(np.arccos(np.clip(X.rotation().matrix()[:, 2] @ u, -1, 1)))
+    assert angle < 0.5
+    assert ik.within_limits(q)
+    assert ik.collision_free(q)
+
+
+@pytest.mark.parametrize(
+    ("name", "point"),
+    [
+        ("z-", (-0.45, 0.0, 0.10)),  # inside the arm's own base column
+        ("x-", (-1.60, 0.0, 0.10)),  # behind the base, beyond reach
+        ("x-", (0.10, 0.0, -0.05)),  # under the table top
+    ],
+)
+def test_unreachable_targets(ik, name, point):
+    u = direction_vector(name)
+    assert ik.solve(np.asarray(point) - STANDOFF * u, u, Q_START) is None
+
+
+def test_track_keeps_the_ball_on_the_line(ik):
+    u = direction_vector("y+")
+    p0 = np.array([0.1, -0.1, 0.08]) - STANDOFF * u
+    q = ik.solve(p0, u, Q_START)
+    R = ik.ball_pose(q).rotation()
+    worst = 0.0
+    for s in np.arange(0.0, 0.032, 0.0005):
+        q = ik.track(q, p0 + s * u, R)
+        assert q is not None
+        X = ik.ball_pose(q)
+        offset = X.translation() - (p0 + s * u)
+        worst = max(worst, np.linalg.norm(offset))
+        assert np.allclose(X.rotation().matrix(), R.matrix(), atol=1e-6)
+    assert worst < 1e-4
+
+
+def test_obstacle_box_blocks_the_arm_not_the_stylus():
+    free = ProbeIk(Scenario())
+    u = direction_vector("z-")
+    # Ball centre 2 cm below the box top: the ball and the stem are inside the box.
+    q = free.solve(np.array([0.1, 0.0, 0.10]), u, Q_START)
+    assert q is not None and free.collision_free(q)
+    assert ProbeIk(Scenario(), (BOX_MIN, BOX_MAX)).collision_free(q)
+    # A box tall enough to swallow the wrist: in collision.
+    tall = ProbeIk(Scenario(), (BOX_MIN, np.array([0.2, 0.1, 0.30])))
+    assert not tall.collision_free(q)
+
+
+def test_bad_input_raises(ik):
+    with pytest.raises(ValueError, match="unit vector"):
+        ik.solve(np.zeros(3), np.array([0.0, 0.0, -2.0]), Q_START)
+    with pytest.raises(ValueError, match="6 finite"):
+        ik.solve(np.zeros(3), direction_vector("z-"), np.zeros(5))
+    with pytest.raises(ValueError, match="max > min"):
+        ProbeIk(Scenario(), (BOX_MAX, BOX_MIN))
+    with pytest.raises(ValueError, match="aabb_min, aabb_max"):
+        ProbeIk(Scenario(), (1.0, 2.0))
