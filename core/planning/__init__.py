@@ -1,0 +1,18 @@
+"""The two-layer Gaussian-process planner of the paper's Algorithm 1 (issue 4), Drake-free."""
+
+from hardprobe.planning.gp_engine import IncrementalGp
+from hardprobe.planning.gp_reference import SklearnGp
+from hardprobe.planning.hardness_map import HardnessMap
+from hardprobe.planning.planner import Measurement, TwoLayerGpPlanner, lognormal_moments
+from hardprobe.planning.strategies import STRATEGIES, TravelModel
+
+__all__ = [
+    "STRATEGIES",
+    "HardnessMap",
+    "IncrementalGp",
+    "Measurement",
+    "SklearnGp",
+    "TravelModel",
+    "TwoLayerGpPlanner",
+    "lognormal_moments",
+]

@@ -1,0 +1,254 @@
+"""The two Gaussian-process layers of Algorithm 1, each on top of an exact GP engine.
+
+GP1 (:class:`HeightLayer`) models the top surface z = f(x, y); GP2
+(:class:`HardnessLayer`) models log-hardness ln k = h(x, y, z). Both work in the unit-free
+coordinates of :mod:`hardprobe.planning.scaling` and return world-frame values (m, or
+natural-log N/mm).
+
+Noise model of GP1 (beyond the paper, which uses one noise level): the raw cloud's points
+carry the camera noise learned by the white-noise term on the raw top surface, while a
+probe's height is known to ``probe_noise`` (m), far better (UR5e repeatability 0.03 mm,
+paper Sec. III-A). The engine's kernel is ``C * RBF + White(probe variance)`` and raw rows
+get the difference as scikit-learn's per-row ``alpha``, so probes pin the surface where
+they touch it and the std acquisition stops returning to probed places. The default
+0.2 mm assumes the contact point is corrected for the force threshold's penetration into
+soft objects (up to ~1 mm, DESIGN.md 5); raise it when it is not.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, WhiteKernel
+
+from hardprobe.planning.gp_engine import IncrementalGp
+from hardprobe.planning.kernels import JITTER, initial_kernel, learn_kernel, split_noise, with_noise
+from hardprobe.planning.scaling import InputScaler, OutputScaler
+
+#: A GP backend constructor: (kernel, X, y, alpha, candidates) -> IncrementalGp-like object.
+Backend = Callable[..., IncrementalGp]
+
+
+class HeightLayer:
+    """GP1: the top surface z = f(x, y), trained on raw top-surface points plus ``z-`` probes.
+
+    Args:
+        top_points: (n0, 3) raw top-surface samples (m).
+        scaler: the object's input scaling.
+        candidates_xy: (m, 2) exploration space E1 (m) whose posterior is tracked.
+        kernel: fitted ``C * RBF + White`` kernel in scaled units; learned when None.
+        probe_noise: standard deviation of a probed height (m).
+        max_kernel_points: size of the seeded subsample the kernel is learned on.
+        seed: seed of that subsample.
+        backend: GP engine class (the fast engine or the scikit-learn reference).
+    """
+
+    def __init__(
+        self,
+        top_points: np.ndarray,
+        scaler: InputScaler,
+        candidates_xy: np.ndarray,
+        *,
+        kernel: Kernel | None = None,
+        probe_noise: float = 2e-4,
+        max_kernel_points: int = 500,
+        seed: int = 0,
+        backend: Backend = IncrementalGp,
+    ) -> None:
+        if not probe_noise > 0.0:
+            raise ValueError(f"probe_noise must be > 0 (m), got {probe_noise}")
+        self.scaler = scaler
+        self.output = OutputScaler.from_values(top_points[:, 2], min_scale=1e-4, fallback=1e-2)
+        X0 = scaler.xy(top_points[:, :2])
+        y0 = self.output.forward(top_points[:, 2])
+        if kernel is None:
+            kernel = learn_kernel(X0, y0, initial_kernel(), max_points=max_kernel_points, seed=seed)
+        self.kernel = kernel
+        signal, camera_var = split_noise(kernel)
+        self.probe_var = (probe_noise / self.output.scale) ** 2
+        self._gp = backend(
+            with_noise(signal, self.probe_var),
+            X0,
+            y0,
+            max(camera_var - self.probe_var, 0.0) + JITTER,
+            candidates=scaler.xy(candidates_xy),
+        )
+        self._pending: list[tuple[np.ndarray, float]] = []
+
+    @property
+    def n_train(self) -> int:
+        return self._gp.n_train + len(self._pending)
+
+    def add_at_candidate(self, j: int, z: float) -> None:
+        """A probed height z (m) at candidate j of E1 (the O(n m) update)."""
+        self.flush()
+        self._gp.append_candidate(j, float(self.output.forward(z)))
+
+    def add(self, xy: np.ndarray, z: float, lazy: bool = False) -> None:
+        """A probed height z (m) at xy (m); with ``lazy`` it is absorbed on the next query."""
+        if lazy:
+            self._pending.append((np.asarray(xy, dtype=float).reshape(2), float(z)))
+        else:
+            self.flush()
+            self._gp.append(self.scaler.xy(xy), float(self.output.forward(z)))
+
+    def flush(self) -> None:
+        """Absorb the queued heights (O(n0^2) each)."""
+        for xy, z in self._pending:
+            self._gp.append(self.scaler.xy(xy), float(self.output.forward(z)))
+        self._pending.clear()
+
+    def release_candidates(self) -> None:
+        self._gp.release_candidates()
+
+    def candidate_mean_std(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Height mean, predictive std and latent (noise-free) std at E1, all in m."""
+        self.flush()
+        mean, std = self._gp.candidate_mean_std()
+        latent = np.sqrt(np.maximum(std**2 - self.probe_var, 0.0))
+        return (
+            self.output.mean_back(mean),
+            self.output.std_back(std),
+            self.output.std_back(latent),
+        )
+
+    def predict(
+        self, xy: np.ndarray, return_std: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Height mean and predictive std (m) at (m, 2) points xy (m)."""
+        self.flush()
+        mean, std = self._gp.predict(self.scaler.xy(xy), return_std=return_std)
+        return self.output.mean_back(mean), None if std is None else self.output.std_back(std)
+
+
+def default_hardness_kernel() -> Kernel:
+    """Kernel used before GP2 has enough probes to learn one (scaled units)."""
+    return ConstantKernel(1.0, "fixed") * RBF(0.25, "fixed") + WhiteKernel(0.05, "fixed")
+
+
+def hardness_kernel_init() -> Kernel:
+    """Starting point and bounds of GP2's hyperparameter search (scaled units)."""
+    return initial_kernel(length_scale_bounds=(0.05, 5.0), noise_bounds=(1e-4, 1.0))
+
+
+class HardnessLayer:
+    """GP2: log-hardness ln k = h(x, y, z), k in N/mm, trained on the probes (the set T2).
+
+    Hyperparameters and output normalisation are learned on the first c probes, for c in
+    ``min_learn_points, min_learn_points + relearn_every, ...``, each time from the same
+    starting kernel, and held fixed until the next such c. So the model after n probes is
+    a function of those n probes alone, whenever it is queried. Below ``min_learn_points``
+    probes :func:`default_hardness_kernel` is used.
+
+    Args:
+        scaler: the object's input scaling.
+        candidates: (n, 3) exploration space E2 = T0 (m) whose posterior is tracked.
+        relearn_every: probes between hyperparameter re-fits.
+        min_learn_points: probes needed for the first fit.
+        seed: ``random_state`` of scikit-learn's optimiser restarts.
+        n_restarts: optimiser restarts per fit.
+        backend: GP engine class.
+    """
+
+    def __init__(
+        self,
+        scaler: InputScaler,
+        candidates: np.ndarray,
+        *,
+        relearn_every: int = 5,
+        min_learn_points: int = 3,
+        seed: int = 0,
+        n_restarts: int = 0,
+        backend: Backend = IncrementalGp,
+    ) -> None:
+        if relearn_every < 1:
+            raise ValueError(f"relearn_every must be >= 1, got {relearn_every}")
+        if min_learn_points < 2:
+            raise ValueError(f"min_learn_points must be >= 2, got {min_learn_points}")
+        self.scaler = scaler
+        self.relearn_every = relearn_every
+        self.min_learn_points = min_learn_points
+        self._seed = seed
+        self._n_restarts = n_restarts
+        self._backend = backend
+        self._candidates = scaler.xyz(candidates)
+        self._X: list[np.ndarray] = []
+        self._y: list[float] = []
+        self._kernels: dict[int, Kernel] = {}
+        self._model: tuple[int, OutputScaler, Kernel, IncrementalGp] | None = None
+
+    @property
+    def n_train(self) -> int:
+        return len(self._y)
+
+    def add(self, point: np.ndarray, hardness: float) -> None:
+        """A probe's contact point p_WC (m) and hardness (N/mm, > 0)."""
+        if not (np.isfinite(hardness) and hardness > 0.0):
+            raise ValueError(f"hardness must be finite and > 0 N/mm, got {hardness}")
+        self._X.append(self.scaler.xyz(np.asarray(point, dtype=float).reshape(1, 3))[0])
+        self._y.append(float(np.log(hardness)))
+
+    def learned_at(self) -> int | None:
+        """Probe count whose fit is in force now, or None before the first fit."""
+        n = self.n_train
+        if n < self.min_learn_points:
+            return None
+        return n - (n - self.min_learn_points) % self.relearn_every
+
+    def _kernel(self, c: int, output: OutputScaler) -> Kernel:
+        if c not in self._kernels:
+            X = np.array(self._X[:c])
+            self._kernels[c] = learn_kernel(
+                X,
+                output.forward(np.array(self._y[:c])),
+                hardness_kernel_init(),
+                max_points=c,
+                seed=self._seed,
+                n_restarts=self._n_restarts,
+            )
+        return self._kernels[c]
+
+    def _gp(self) -> tuple[OutputScaler, IncrementalGp]:
+        if self.n_train == 0:
+            raise ValueError("GP2 has no hardness measurements yet")
+        c = self.learned_at()
+        key = self.n_train if c is None else c
+        if self._model is None or self._model[0] != key:
+            output = OutputScaler.from_values(np.array(self._y[:key]), min_scale=1e-6, fallback=1.0)
+            kernel = default_hardness_kernel() if c is None else self._kernel(c, output)
+            gp = self._backend(
+                kernel,
+                np.array(self._X),
+                output.forward(np.array(self._y)),
+                JITTER,
+                candidates=self._candidates,
+            )
+            self._model = (key, output, kernel, gp)
+        _, output, _, gp = self._model
+        for i in range(gp.n_train, self.n_train):
+            gp.append(self._X[i], float(output.forward(self._y[i])))
+        return output, gp
+
+    @property
+    def kernel(self) -> Kernel:
+        """The kernel in force now (scaled units)."""
+        self._gp()
+        return self._model[2]
+
+    def noise_var(self) -> float:
+        """White-noise variance of the kernel in force, in scaled units."""
+        return split_noise(self.kernel)[1]
+
+    def candidate_mean_std(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Log-hardness mean, predictive std and latent std at E2."""
+        output, gp = self._gp()
+        mean, std = gp.candidate_mean_std()
+        latent = np.sqrt(np.maximum(std**2 - self.noise_var(), 0.0))
+        return output.mean_back(mean), output.std_back(std), output.std_back(latent)
+
+    def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Log-hardness mean and predictive std at (m, 3) points p_W (m)."""
+        output, gp = self._gp()
+        mean, std = gp.predict(self.scaler.xyz(points))
+        return output.mean_back(mean), output.std_back(std)

@@ -1,0 +1,471 @@
+"""The two-layer Gaussian-process planner of the paper's Algorithm 1 (Sec. II-B, II-C).
+
+Phase 1 (GP1, z = f(x, y)): ``num1`` probes in ``z-`` at points of the exploration space
+E1 (grid points inside the object's outline whose ``z-`` probe is valid at GP1's height);
+each adds (P*, z*) to GP1 and (P*, z*, k*) to T2. Phase 2 (GP2, ln k = h(x, y, z)):
+``num2`` probes at points of E2 = T0 (the raw cloud) in the direction
+:func:`hardprobe.perception.choose_directions` gives; each corrects that point's
+coordinate in the refined cloud, adds a ``z-`` probe's height to GP1, and adds
+(S*, z~*, k*) to T2.
+
+Decisions beyond the paper (each documented where it is implemented):
+
+- GP1 is trained on the raw cloud's top surface (:mod:`hardprobe.planning.surface`), not
+  all of T0, and probes carry their own, small noise (:mod:`hardprobe.planning.layers`).
+- Hardness is modelled as ln k, so predictions stay positive; :meth:`predict_hardness`
+  returns the lognormal mean exp(mu + s^2/2) and std mean * sqrt(exp(s^2) - 1) (N/mm),
+  where (mu, s) is GP2's predictive distribution of ln k including its white noise
+  (the spread of a new probe's reading there).
+- Phase-2 heights reach GP1 lazily: they are absorbed on the next :meth:`predict_height`
+  or :meth:`hardness_map` call, which keeps a phase-2 step linear in the cloud size
+  (nothing in phase 2 reads GP1).
+- Every target counts against its phase's budget whether or not the probe succeeds; a
+  failed probe, a missing contact point or a non-positive/NaN hardness marks the target
+  probed (never proposed again) and adds no training data (with a warning unless the
+  probe's own status says it failed).
+- A phase ends early when its eligible candidates run out, or by the stopping rule when the
+  largest latent std over them falls below ``stop_height_std`` (m, phase 1) or
+  ``stop_log_hardness_std`` (natural-log units, phase 2); see :attr:`stop_reasons`.
+- With ``num1 = 0`` (or no usable phase-1 probe) GP2 starts without data; its
+  acquisition is flat, and the first phase-2 target is ``grid``'s (the candidate nearest
+  the candidates' centroid, then the farthest from all probes) until a hardness is known.
+- Exact duplicate rows of the cloud are kept in the map, but only their first occurrence
+  is a candidate or a GP1 training row.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.gaussian_process.kernels import Kernel
+
+from hardprobe.frames import BALL_RADIUS, DIRECTION_NAMES
+from hardprobe.perception import RefinedCloud, choose_directions, exploration_space
+from hardprobe.planning.gp_engine import IncrementalGp
+from hardprobe.planning.gp_reference import SklearnGp
+from hardprobe.planning.hardness_map import HardnessMap
+from hardprobe.planning.layers import HardnessLayer, HeightLayer
+from hardprobe.planning.scaling import InputScaler
+from hardprobe.planning.strategies import STRATEGIES, TravelModel, pick
+from hardprobe.planning.surface import top_surface_mask
+from hardprobe.probing.records import ProbeResult, ProbeTarget
+
+#: GP backends: the fast exact engine and the plain scikit-learn reference.
+ENGINES = {"fast": IncrementalGp, "sklearn": SklearnGp}
+
+#: Fewest top-surface points GP1 is willing to start from.
+MIN_TOP_POINTS = 3
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One answered target: what came back and whether it was learned from."""
+
+    target: ProbeTarget
+    contact_point: np.ndarray | None
+    hardness: float
+    used: bool
+
+
+def lognormal_moments(mu: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std of exp(X) for X ~ N(mu, s^2)."""
+    mean = np.exp(mu + 0.5 * s**2)
+    return mean, mean * np.sqrt(np.expm1(s**2))
+
+
+def _validated_cloud(cloud: np.ndarray) -> np.ndarray:
+    points = getattr(cloud, "points", cloud)
+    c = np.array(points, dtype=float)
+    if c.ndim != 2 or c.shape[1] != 3:
+        raise ValueError(f"cloud must be an (n, 3) array of points (m), got shape {c.shape}")
+    if c.shape[0] == 0:
+        raise ValueError("cloud is empty")
+    bad = int(np.count_nonzero(~np.all(np.isfinite(c), axis=1)))
+    if bad:
+        raise ValueError(
+            f"cloud has {bad} rows with NaN or infinite coordinates; drop them first "
+            "(hardprobe.perception.segment_object does)"
+        )
+    return c
+
+
+def _validated_directions(directions: Sequence[str | None], n: int) -> np.ndarray:
+    dirs = np.array(list(directions), dtype=object)
+    if dirs.shape != (n,):
+        raise ValueError(f"directions must have one entry per cloud point ({n}), got {dirs.shape}")
+    unknown = {d for d in dirs if d is not None and d not in DIRECTION_NAMES}
+    if unknown:
+        raise ValueError(f"unknown probe directions {sorted(unknown)}; expected {DIRECTION_NAMES}")
+    return dirs
+
+
+class TwoLayerGpPlanner:
+    """Plans ``num1`` GP1 probes, then ``num2`` GP2 probes, one target at a time.
+
+    Args:
+        cloud: the raw object cloud T0, (n, 3) in the world frame (m), or an object with
+            ``.points`` (and then ``.normals`` is used when present).
+        num1, num2: probe budgets of the two layers.
+        strategy: ``paper``, ``random``, ``grid`` or ``travel``
+            (:mod:`hardprobe.planning.strategies`).
+        seed: seeds GP1's kernel subsample, GP2's optimiser and ``random``.
+        normals: (n, 3) outward normals of the cloud, or None to estimate them.
+        spacing: grid step of E1 (m).
+        edge_inset: E1 keeps this far inside the outline (m), so a ``z-`` probe does not
+            land on the edge.
+        exploration_xy: (m, 2) E1 to use instead of :func:`exploration_space`'s.
+        directions: one direction (or None) per cloud point instead of
+            :func:`choose_directions`'s.
+        direction_options: keyword arguments for :func:`choose_directions`.
+        height_kernel: a fitted GP1 kernel (e.g. another planner's :attr:`height_kernel`)
+            to skip learning one.
+        probe_noise: std of a probed height (m).
+        max_kernel_points: GP1's kernel is learned on at most this many top points.
+        relearn_every: GP2 probes between hyperparameter re-fits.
+        stop_height_std, stop_log_hardness_std: the stopping rule's thresholds, or None.
+        travel: travel-time model of the ``travel`` strategy.
+        xy_tolerance: a ``z-`` contact within this of its target in x-y (m) is taken at
+            the target's x-y, which makes GP1's update O(n m) instead of O(n^2).
+        engine: ``fast`` (exact incremental engine) or ``sklearn`` (reference refits).
+    """
+
+    def __init__(
+        self,
+        cloud: np.ndarray,
+        num1: int = 10,
+        num2: int = 30,
+        strategy: str = "paper",
+        seed: int = 0,
+        *,
+        normals: np.ndarray | None = None,
+        spacing: float = 0.005,
+        edge_inset: float = BALL_RADIUS,
+        exploration_xy: np.ndarray | None = None,
+        directions: Sequence[str | None] | None = None,
+        direction_options: Mapping | None = None,
+        height_kernel: Kernel | None = None,
+        probe_noise: float = 2e-4,
+        max_kernel_points: int = 500,
+        relearn_every: int = 5,
+        stop_height_std: float | None = None,
+        stop_log_hardness_std: float | None = None,
+        travel: TravelModel | None = None,
+        xy_tolerance: float = 1e-4,
+        engine: str = "fast",
+    ) -> None:
+        for name, value in (("num1", num1), ("num2", num2)):
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+                raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+        if num1 + num2 == 0:
+            raise ValueError("num1 + num2 must be at least 1")
+        if strategy not in STRATEGIES:
+            raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
+        if engine not in ENGINES:
+            raise ValueError(f"unknown engine {engine!r}; expected one of {tuple(ENGINES)}")
+        for name, value in (
+            ("stop_height_std", stop_height_std),
+            ("stop_log_hardness_std", stop_log_hardness_std),
+        ):
+            if value is not None and not value > 0.0:
+                raise ValueError(f"{name} must be > 0 or None, got {value}")
+        if normals is None:
+            normals = getattr(cloud, "normals", None)
+        self._cloud = _validated_cloud(cloud)
+        n = self._cloud.shape[0]
+        if normals is not None:
+            normals = np.asarray(normals, dtype=float)
+            if normals.shape != (n, 3) or not np.all(np.isfinite(normals)):
+                raise ValueError(f"normals must be a finite ({n}, 3) array, got {normals.shape}")
+        self.num1, self.num2, self.strategy, self.seed = int(num1), int(num2), strategy, seed
+        self._stop = {1: stop_height_std, 2: stop_log_hardness_std}
+        self._travel = travel if travel is not None else TravelModel()
+        self._xy_tolerance = xy_tolerance
+        self._rng = np.random.default_rng(seed)
+        backend = ENGINES[engine]
+
+        _, first_rows = np.unique(self._cloud, axis=0, return_index=True)
+        self._first = np.zeros(n, dtype=bool)
+        self._first[first_rows] = True
+        if first_rows.size < n:
+            warnings.warn(
+                f"cloud has {n - first_rows.size} duplicate points; only their first "
+                "occurrence is used as a candidate or training point",
+                stacklevel=2,
+            )
+        self._top = self._first & top_surface_mask(self._cloud, normals)
+        if np.count_nonzero(self._top) < MIN_TOP_POINTS:
+            raise ValueError(
+                f"the cloud has {np.count_nonzero(self._top)} top-surface points; GP1 needs "
+                f"at least {MIN_TOP_POINTS}"
+            )
+        options = dict(direction_options or {})
+        if exploration_xy is None:
+            exploration_xy = exploration_space(self._cloud, spacing, inset=edge_inset)
+        self._e1 = np.asarray(exploration_xy, dtype=float).reshape(-1, 2)
+        if not np.all(np.isfinite(self._e1)):
+            raise ValueError("exploration_xy contains NaN or infinite values")
+        self._scaler = InputScaler.from_cloud(self._cloud)
+        self._gp1 = HeightLayer(
+            self._cloud[self._top],
+            self._scaler,
+            self._e1,
+            kernel=height_kernel,
+            probe_noise=probe_noise,
+            max_kernel_points=max_kernel_points,
+            seed=seed,
+            backend=backend,
+        )
+        z1 = self._gp1.candidate_mean_std()[0]
+        dirs1 = choose_directions(np.column_stack([self._e1, z1]), self._cloud, normals, **options)
+        self._ok1 = np.array([d == "z-" for d in dirs1], dtype=bool)
+        if directions is None:
+            directions = choose_directions(self._cloud, self._cloud, normals, **options)
+        self._dirs2 = _validated_directions(directions, n)
+        self._ok2 = self._first & np.array([d is not None for d in self._dirs2], dtype=bool)
+        if not (np.any(self._ok1) and num1) and not (np.any(self._ok2) and num2):
+            raise ValueError(
+                "no probeable candidate: E1 has no valid z- point and every cloud point is "
+                "unprobeable (or its layer has no budget)"
+            )
+        if num2 and not np.any(self._ok2):
+            warnings.warn(
+                "every cloud point is unprobeable: phase 2 will end at once", stacklevel=2
+            )
+        self._gp2 = HardnessLayer(
+            self._scaler, self._cloud, relearn_every=relearn_every, seed=seed, backend=backend
+        )
+        self._refined = RefinedCloud(self._cloud)
+        self._probed1 = np.zeros(self._e1.shape[0], dtype=bool)
+        self._probed2 = np.zeros(n, dtype=bool)
+        self._measurements: list[Measurement] = []
+        self._counts = {1: 0, 2: 0}
+        self._stop_reasons: dict[int, str | None] = {1: None, 2: None}
+        self._phase: int | None = 1
+        self._pending: tuple[ProbeTarget, int] | None = None
+
+    @property
+    def height_kernel(self) -> Kernel:
+        """GP1's fitted kernel (scaled units), reusable as ``height_kernel`` of another planner."""
+        return self._gp1.kernel
+
+    @property
+    def phase(self) -> int | None:
+        """The layer of the pending or next target, None when done."""
+        self.next_target()
+        return self._phase
+
+    @property
+    def done(self) -> bool:
+        return self.next_target() is None
+
+    @property
+    def measurements(self) -> tuple[Measurement, ...]:
+        return tuple(self._measurements)
+
+    @property
+    def stop_reasons(self) -> dict[int, str | None]:
+        """Why each phase ended: ``budget``, ``exhausted``, ``stop_std``, or None if running."""
+        return dict(self._stop_reasons)
+
+    @property
+    def exploration_xy(self) -> np.ndarray:
+        """E1, (m, 2) (m): GP1's candidates, including those not valid for ``z-``."""
+        return self._e1.copy()
+
+    @property
+    def directions(self) -> np.ndarray:
+        """(n,) probe direction of each cloud point (None = unprobeable)."""
+        return self._dirs2.copy()
+
+    @property
+    def top_surface(self) -> np.ndarray:
+        """(n,) bool: cloud points that are GP1 training rows (first occurrences on top)."""
+        return self._top.copy()
+
+    def candidate_mask(self, phase: int) -> np.ndarray:
+        """Candidates a layer may ever propose: (m,) over E1 for phase 1 (valid for ``z-``),
+        (n,) over the cloud for phase 2 (probeable first occurrences)."""
+        if phase not in (1, 2):
+            raise ValueError(f"phase must be 1 or 2, got {phase}")
+        return (self._ok1 if phase == 1 else self._ok2).copy()
+
+    @property
+    def candidate_counts(self) -> dict[int, int]:
+        """How many candidates each layer has before any probe (see :meth:`candidate_mask`)."""
+        return {1: int(np.count_nonzero(self._ok1)), 2: int(np.count_nonzero(self._ok2))}
+
+    def _probed_points(self) -> np.ndarray:
+        return np.array([m.target.point for m in self._measurements]).reshape(-1, 3)
+
+    def _previous(self) -> tuple[np.ndarray, str] | None:
+        if not self._measurements:
+            return None
+        last = self._measurements[-1].target
+        return last.point, last.direction
+
+    def _stopped(self, phase: int, latent: np.ndarray, eligible: np.ndarray) -> bool:
+        threshold = self._stop[phase]
+        return threshold is not None and float(latent[eligible].max()) < threshold
+
+    def _propose(self) -> tuple[ProbeTarget, int] | str:
+        """The phase's next target and candidate index, or why the phase ends."""
+        phase = self._phase
+        budget = self.num1 if phase == 1 else self.num2
+        if self._counts[phase] >= budget:
+            return "budget"
+        eligible = self._ok1 & ~self._probed1 if phase == 1 else self._ok2 & ~self._probed2
+        if not np.any(eligible):
+            return "exhausted"
+        if phase == 1:
+            z, std, latent = self._gp1.candidate_mean_std()
+            positions = np.column_stack([self._e1, z])
+            directions = np.full(self._e1.shape[0], "z-", dtype=object)
+        else:
+            std = latent = None
+            if self._gp2.n_train:
+                _, std, latent = self._gp2.candidate_mean_std()
+            positions = np.array(self._refined.points)
+            directions = self._dirs2
+        if latent is not None and self._stopped(phase, latent, eligible):
+            return "stop_std"
+        j = pick(
+            self.strategy,
+            std=std,
+            eligible=eligible,
+            positions=positions,
+            directions=directions,
+            probed=self._probed_points(),
+            previous=self._previous(),
+            rng=self._rng,
+            travel=self._travel,
+        )
+        target = ProbeTarget(
+            index=len(self._measurements),
+            phase=phase,
+            point=positions[j],
+            direction=str(directions[j]),
+            cloud_index=None if phase == 1 else j,
+        )
+        return target, j
+
+    def next_target(self) -> ProbeTarget | None:
+        """The pending target (the same until it is answered), or the next one; None when done."""
+        while self._pending is None and self._phase is not None:
+            proposal = self._propose()
+            if isinstance(proposal, str):
+                self._stop_reasons[self._phase] = proposal
+                if self._phase == 1:
+                    self._gp1.release_candidates()
+                self._phase = 2 if self._phase == 1 else None
+            else:
+                self._pending = proposal
+        return None if self._pending is None else self._pending[0]
+
+    def add_measurement(
+        self,
+        measurement: ProbeTarget | ProbeResult,
+        contact_point: np.ndarray | None = None,
+        hardness: float | None = None,
+    ) -> bool:
+        """Absorb the answer to the pending target; returns whether it became training data.
+
+        Pass a :class:`ProbeResult`, or the target with its contact point p_WC (m) and
+        hardness (N/mm).
+        """
+        if isinstance(measurement, ProbeResult):
+            if contact_point is not None or hardness is not None:
+                raise ValueError("pass either a ProbeResult or (target, contact_point, hardness)")
+            target, status = measurement.target, measurement.status
+            contact_point, hardness = measurement.contact_point, measurement.hardness_n_per_mm
+            failed = status not in ("ok", "overload")
+        elif isinstance(measurement, ProbeTarget):
+            target, status, failed = measurement, "ok", False
+        else:
+            raise ValueError(
+                f"expected a ProbeResult or ProbeTarget, got {type(measurement).__name__}"
+            )
+        pending = self.next_target()
+        if pending is None:
+            raise ValueError("the planner is done; there is no pending target")
+        if target.index != pending.index or target.phase != pending.phase:
+            raise ValueError(
+                f"measurement answers target {target.index} (phase {target.phase}) but the "
+                f"pending target is {pending.index} (phase {pending.phase})"
+            )
+        j = self._pending[1]
+        contact = None if contact_point is None else np.asarray(contact_point, dtype=float)
+        if contact is not None and (contact.shape != (3,) or not np.all(np.isfinite(contact))):
+            contact = None
+        k = float("nan") if hardness is None else float(hardness)
+        used = bool(not failed and contact is not None and np.isfinite(k) and k > 0.0)
+        if not used and not failed:
+            warnings.warn(
+                f"probe {target.index} (status {status}) has no usable contact point or a "
+                f"non-positive/NaN hardness ({k}); recorded as probed, not learned from",
+                stacklevel=2,
+            )
+        if used:
+            self._learn(pending, j, contact, k)
+        (self._probed1 if pending.phase == 1 else self._probed2)[j] = True
+        self._counts[pending.phase] += 1
+        self._measurements.append(Measurement(pending, contact, k, used))
+        self._pending = None
+        return used
+
+    def _learn(self, target: ProbeTarget, j: int, contact: np.ndarray, hardness: float) -> None:
+        if target.phase == 1:
+            if np.linalg.norm(contact[:2] - target.point[:2]) <= self._xy_tolerance:
+                self._gp1.add_at_candidate(j, contact[2])
+            else:
+                self._gp1.add(contact[:2], contact[2])
+        else:
+            self._refined.apply_probe(j, target.direction, contact)
+            if target.direction == "z-":
+                self._gp1.add(contact[:2], contact[2], lazy=True)
+        self._gp2.add(contact, hardness)
+
+    def predict_hardness(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Lognormal mean and std of hardness (N/mm) at (m, 3) points p_W (m)."""
+        p = np.asarray(points, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3 or not np.all(np.isfinite(p)):
+            raise ValueError(f"points must be a finite (m, 3) array, got shape {p.shape}")
+        mu, s = self._gp2.predict(p)
+        return lognormal_moments(mu, s)
+
+    def predict_height(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """GP1's top-surface height mean and predictive std (m) at (m, 2) points xy (m)."""
+        q = np.asarray(xy, dtype=float)
+        if q.ndim != 2 or q.shape[1] != 2 or not np.all(np.isfinite(q)):
+            raise ValueError(f"xy must be a finite (m, 2) array, got shape {q.shape}")
+        return self._gp1.predict(q)
+
+    def hardness_map(self, refine_top: bool = True) -> HardnessMap:
+        """T2 and the predicted hardness over the refined cloud (see :class:`HardnessMap`).
+
+        With ``refine_top`` the unprobed top-surface points take GP1's mean height.
+        """
+        points = np.array(self._refined.points)
+        explored = np.array(self._refined.measured)
+        if refine_top:
+            rows = self._top & ~explored
+            points[rows, 2] = self._gp1.predict(points[rows, :2], return_std=False)[0]
+        used = [m for m in self._measurements if m.used]
+        phase1 = np.array([m.contact_point for m in used if m.target.phase == 1]).reshape(-1, 3)
+        points = np.concatenate([points, phase1])
+        explored = np.concatenate([explored, np.ones(phase1.shape[0], dtype=bool)])
+        if self._gp2.n_train:
+            hardness, hardness_std = self.predict_hardness(points)
+        else:
+            hardness = hardness_std = np.full(points.shape[0], np.nan)
+        t2 = np.array([np.append(m.contact_point, m.hardness) for m in used]).reshape(-1, 4)
+        return HardnessMap(
+            t2=t2,
+            t2_phase=np.array([m.target.phase for m in used], dtype=int),
+            points=points,
+            hardness=hardness,
+            hardness_std=hardness_std,
+            explored=explored,
+        )

@@ -1,0 +1,123 @@
+"""How the planner picks the next probe among a layer's eligible candidates.
+
+- ``paper``: the largest posterior standard deviation (Algorithm 1's acquisition).
+- ``random``: uniform over the eligible candidates, from the planner's seeded generator.
+- ``grid``: farthest-point raster: the candidate farthest from every probe target so far
+  (the first one nearest the candidates' centroid). Deterministic; over a layer's budget
+  it spreads the same number of probes evenly over the same candidates.
+- ``travel``: the standard deviation divided by ``1 + t / time_scale_s``, where t is the
+  estimated time to move the stylus from the previous target (:class:`TravelModel`).
+
+Ties (scores within a relative 1e-9 of the best) go to the lowest candidate index, so the
+choice does not depend on rounding. With no acquisition (a layer with no training data
+has the same prior std everywhere), ``paper`` and ``travel`` take ``grid``'s choice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+STRATEGIES: tuple[str, ...] = ("paper", "random", "grid", "travel")
+
+#: Relative tolerance under which two scores count as tied.
+TIE_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class TravelModel:
+    """Estimated time (s) for the stylus to go from one probe to the next.
+
+    t = |p - p_prev| / speed + direction_change_s * [direction != previous direction]:
+    straight-line tool travel at a nominal Cartesian speed (m/s) plus a fixed cost for
+    re-orienting the stylus to another approach direction. A crude model of the UR5e
+    moving slowly near the object; it only has to rank candidates.
+    """
+
+    speed: float = 0.05
+    direction_change_s: float = 3.0
+    time_scale_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name in ("speed", "time_scale_s"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not self.direction_change_s >= 0.0:
+            raise ValueError(f"direction_change_s must be >= 0, got {self.direction_change_s}")
+
+    def times(
+        self,
+        p_prev: np.ndarray,
+        direction_prev: str,
+        points: np.ndarray,
+        directions: np.ndarray,
+    ) -> np.ndarray:
+        """(m,) times (s) from (p_prev (3,), direction_prev) to (points (m, 3), directions (m,))."""
+        distance = np.linalg.norm(np.asarray(points) - np.asarray(p_prev), axis=1)
+        change = np.asarray(directions) != direction_prev
+        return distance / self.speed + self.direction_change_s * change
+
+    def discount(self, times: np.ndarray) -> np.ndarray:
+        """Factor 1 / (1 + t / time_scale_s) that scales a candidate's std."""
+        return 1.0 / (1.0 + np.asarray(times) / self.time_scale_s)
+
+
+def first_max(scores: np.ndarray, eligible: np.ndarray) -> int:
+    """Index of the largest eligible score; near-ties go to the lowest index."""
+    masked = np.where(eligible, scores, -np.inf)
+    best = masked.max()
+    return int(np.flatnonzero(masked >= best - TIE_RTOL * abs(best))[0])
+
+
+def farthest_point(positions: np.ndarray, eligible: np.ndarray, probed: np.ndarray) -> int:
+    """Eligible candidate farthest from all ``probed`` (k, 3) points, or nearest the
+    eligible candidates' centroid when nothing has been probed."""
+    if probed.shape[0] == 0:
+        centroid = positions[eligible].mean(axis=0)
+        return first_max(-np.linalg.norm(positions - centroid, axis=1), eligible)
+    gap = np.full(positions.shape[0], np.inf)
+    for p in probed:
+        np.minimum(gap, np.linalg.norm(positions - p, axis=1), out=gap)
+    return first_max(gap, eligible)
+
+
+def pick(
+    strategy: str,
+    *,
+    std: np.ndarray | None,
+    eligible: np.ndarray,
+    positions: np.ndarray,
+    directions: np.ndarray,
+    probed: np.ndarray,
+    previous: tuple[np.ndarray, str] | None,
+    rng: np.random.Generator,
+    travel: TravelModel,
+) -> int:
+    """Index of the next candidate.
+
+    Args:
+        strategy: one of ``STRATEGIES``.
+        std: (m,) acquisition (posterior std) or None when the layer has no data.
+        eligible: (m,) bool, candidates that may be proposed (at least one True).
+        positions: (m, 3) candidate points p_W (m).
+        directions: (m,) probe direction of each candidate.
+        probed: (k, 3) targets probed so far (m), for ``grid``.
+        previous: (point, direction) of the last target, for ``travel``.
+        rng: the planner's generator, for ``random``.
+        travel: the travel-time model, for ``travel``.
+    """
+    if not np.any(eligible):
+        raise ValueError("no eligible candidate to pick from")
+    if strategy == "random":
+        return int(rng.choice(np.flatnonzero(eligible)))
+    if strategy == "grid" or std is None:
+        return farthest_point(positions, eligible, probed)
+    if strategy == "paper":
+        return first_max(std, eligible)
+    if strategy == "travel":
+        if previous is None:
+            return first_max(std, eligible)
+        times = travel.times(previous[0], previous[1], positions, directions)
+        return first_max(std * travel.discount(times), eligible)
+    raise ValueError(f"unknown strategy {strategy!r}; expected one of {', '.join(STRATEGIES)}")

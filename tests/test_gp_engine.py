@@ -1,0 +1,120 @@
+"""The incremental GP engine equals scikit-learn's GaussianProcessRegressor (fixed kernel)."""
+
+import numpy as np
+import pytest
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+from hardprobe.planning.gp_engine import IncrementalGp
+from hardprobe.planning.gp_reference import SklearnGp
+from hardprobe.planning.kernels import initial_kernel, learn_kernel, split_noise, with_noise
+
+RTOL = 1e-6
+
+
+def _fitted_kernel(rng, dim):
+    X = rng.uniform(-0.5, 0.5, (150, dim))
+    y = np.sin(4 * X[:, 0]) + 0.1 * rng.normal(size=150)
+    return learn_kernel(X, y, initial_kernel(), max_points=150)
+
+
+def _assert_close(actual, expected):
+    np.testing.assert_allclose(actual, expected, rtol=RTOL, atol=RTOL * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_incremental_posterior_equals_sklearn_refit(dim):
+    rng = np.random.default_rng(dim)
+    kernel = _fitted_kernel(rng, dim)
+    X = rng.uniform(-0.5, 0.5, (200, dim))
+    y = rng.normal(size=200)
+    alpha = rng.uniform(1e-4, 1e-2, 200)
+    C = rng.uniform(-0.5, 0.5, (120, dim))
+    engine = IncrementalGp(kernel, X, y, alpha, candidates=C)
+    rows_X, rows_y, rows_a = [X], [y], [alpha]
+    for i in range(40):
+        y_new, a_new = rng.normal(), 10.0 ** rng.uniform(-8, -3)
+        if i % 2:
+            j = int(rng.integers(C.shape[0]))
+            engine.append_candidate(j, y_new, a_new)
+            rows_X.append(C[j : j + 1])
+        else:
+            x = rng.uniform(-0.6, 0.6, dim)
+            engine.append(x, y_new, a_new)
+            rows_X.append(x[None])
+        rows_y.append([y_new])
+        rows_a.append([a_new])
+    gpr = GaussianProcessRegressor(kernel, alpha=np.concatenate(rows_a), optimizer=None).fit(
+        np.concatenate(rows_X), np.concatenate(rows_y)
+    )
+    assert engine.n_train == 240
+    mean, std = engine.candidate_mean_std()
+    ref_mean, ref_std = gpr.predict(C, return_std=True)
+    _assert_close(mean, ref_mean)
+    _assert_close(std, ref_std)
+    Q = rng.uniform(-0.7, 0.7, (300, dim))
+    q_mean, q_std = engine.predict(Q)
+    ref_mean, ref_std = gpr.predict(Q, return_std=True)
+    _assert_close(q_mean, ref_mean)
+    _assert_close(q_std, ref_std)
+    _assert_close(engine.predict(Q, return_std=False)[0], ref_mean)
+
+
+def test_engine_starts_empty_and_matches_the_reference_backend():
+    rng = np.random.default_rng(7)
+    kernel = ConstantKernel(0.8) * RBF(0.3) + WhiteKernel(0.01)
+    C = rng.uniform(-0.5, 0.5, (50, 3))
+    engine = IncrementalGp(kernel, np.zeros((0, 3)), np.zeros(0), candidates=C)
+    reference = SklearnGp(kernel, np.zeros((0, 3)), np.zeros(0), candidates=C)
+    _assert_close(engine.candidate_mean_std()[1], np.sqrt(kernel.diag(C)))
+    for _ in range(12):
+        x, y = rng.uniform(-0.5, 0.5, 3), rng.normal()
+        engine.append(x, y)
+        reference.append(x, y)
+    for got, want in zip(engine.candidate_mean_std(), reference.candidate_mean_std(), strict=True):
+        _assert_close(got, want)
+
+
+def test_adding_a_training_point_never_raises_the_candidate_std():
+    rng = np.random.default_rng(3)
+    kernel = ConstantKernel(1.0) * RBF(0.2) + WhiteKernel(0.05)
+    C = rng.uniform(-0.5, 0.5, (80, 2))
+    engine = IncrementalGp(
+        kernel, rng.uniform(-0.5, 0.5, (30, 2)), rng.normal(size=30), candidates=C
+    )
+    before = engine.candidate_mean_std()[1]
+    engine.append_candidate(5, 0.3)
+    after = engine.candidate_mean_std()[1]
+    assert np.all(after <= before + 1e-12)
+    assert after[5] < before[5]
+
+
+def test_bad_input_is_rejected_with_clear_errors():
+    kernel = ConstantKernel(1.0) * RBF(0.2)
+    X = np.array([[0.0, 0.0], [0.1, 0.0]])
+    with pytest.raises(ValueError, match="NaN"):
+        IncrementalGp(kernel, np.array([[0.0, np.nan]]), np.zeros(1))
+    with pytest.raises(ValueError, match="rows"):
+        IncrementalGp(kernel, X, np.zeros(3))
+    with pytest.raises(ValueError, match="positive definite"):
+        IncrementalGp(kernel, np.vstack([X, X[:1]]), np.zeros(3), alpha=0.0)
+    engine = IncrementalGp(kernel, X, np.zeros(2), alpha=0.0, candidates=X)
+    with pytest.raises(ValueError, match="singular"):
+        engine.append(X[0], 1.0, alpha=0.0)
+    with pytest.raises(ValueError, match="out of range"):
+        engine.append_candidate(2, 1.0)
+    with pytest.raises(ValueError, match="finite"):
+        engine.append(np.array([0.3, 0.3]), np.nan)
+    engine.append(np.array([0.3, 0.3]), 1.0)
+    assert engine.n_train == 3
+
+
+def test_noise_split_and_fixed_noise_kernel():
+    kernel = ConstantKernel(2.0) * RBF(0.4) + WhiteKernel(0.03)
+    signal, noise = split_noise(kernel)
+    assert noise == pytest.approx(0.03)
+    rebuilt = with_noise(signal, 1e-4)
+    X = np.array([[0.0, 0.0], [0.2, 0.1]])
+    np.testing.assert_allclose(rebuilt(X) - signal(X), 1e-4 * np.eye(2))
+    with pytest.raises(ValueError, match="WhiteKernel"):
+        split_noise(signal)

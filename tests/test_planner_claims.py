@@ -1,0 +1,56 @@
+"""The paper's claims on a synthetic steak with a known surface and hardness field."""
+
+import numpy as np
+
+from hardprobe.planning import TwoLayerGpPlanner
+from hardprobe.planning.synthetic import SyntheticSteak, run_session
+
+NOISE = 0.002  # raw cloud noise (m), as a real depth camera's (DESIGN.md 5)
+OPTIONS = dict(max_kernel_points=200, direction_options={"facet_tolerance": 3 * NOISE})
+
+
+def _hardness_rmse(planner, steak, points):
+    mean, _ = planner.predict_hardness(points)
+    return float(np.sqrt(np.mean((mean - steak.hardness(points)) ** 2)))
+
+
+def test_std_acquisition_beats_random_probing_over_ten_seeds():
+    steak = SyntheticSteak()
+    surface = steak.sample(2000, noise=0.0, seed=99)
+    rmse = {"paper": [], "random": []}
+    for seed in range(10):
+        cloud = steak.sample(800, noise=NOISE, seed=seed)
+        kernel = None
+        for strategy in rmse:
+            planner = TwoLayerGpPlanner(
+                cloud,
+                num1=10,
+                num2=20,
+                strategy=strategy,
+                seed=seed,
+                height_kernel=kernel,
+                **OPTIONS,
+            )
+            kernel = planner.height_kernel
+            assert len(run_session(planner, steak, seed=seed)) == 30
+            rmse[strategy].append(_hardness_rmse(planner, steak, surface))
+    paper, random = np.mean(rmse["paper"]), np.mean(rmse["random"])
+    assert paper < random, rmse
+    # Both learn the field: far below the spread of the true hardness (soft 0.05, hard 0.3).
+    assert random < 0.25 * np.std(steak.hardness(surface))
+
+
+def test_gp1_height_beats_the_raw_cloud_noise_and_improves_with_probes():
+    steak = SyntheticSteak()
+    cloud = steak.sample(800, noise=NOISE, seed=5)
+    planner = TwoLayerGpPlanner(cloud, num1=10, num2=5, seed=5, **OPTIONS)
+    inside = np.random.default_rng(1).uniform([-0.055, -0.035], [0.055, 0.035], (1000, 2))
+    truth = steak.top_z(inside)
+    before = np.sqrt(np.mean((planner.predict_height(inside)[0] - truth) ** 2))
+    run_session(planner, steak, seed=5)
+    after = np.sqrt(np.mean((planner.predict_height(inside)[0] - truth) ** 2))
+    assert after < NOISE
+    assert after < before
+    # Where it was probed GP1 is held to the probe (within 3 probe-noise std, 0.2 mm each).
+    probed = np.array([m.contact_point for m in planner.measurements if m.target.phase == 1])
+    np.testing.assert_allclose(planner.predict_height(probed[:, :2])[0], probed[:, 2], atol=6e-4)
