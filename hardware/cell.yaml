@@ -19,12 +19,12 @@ hardware:
     watchdog_min_frequency: 20.0
     # Rate of the driver's supervisor thread: link, freshness and safety checks (Hz).
     supervisor_rate: 250.0
-    # Ball centre in the flange frame, UR pose [x, y, z, rx, ry, rz]: 25 mm cell + 50 mm stylus
-    # (models/stylus.sdf).
-    tcp: [0.0, 0.0, 0.075, 0.0, 0.0, 0.0]
-    # Load cell 0.08 kg + stylus 0.01 kg, centre of mass ~20 mm along tool z (models/stylus.sdf).
-    payload_mass: 0.09
-    payload_cog: [0.0, 0.0, 0.02]
+    # Ball centre in the flange frame, UR pose [x, y, z, rx, ry, rz]: the offset bracket puts the
+    # stylus axis 70 mm off the flange axis, the ball 80 mm out (models/stylus.sdf).
+    tcp: [0.07, 0.0, 0.08, 0.0, 0.0, 0.0]
+    # Bracket and cell 0.07 kg + stylus 0.01 kg; centre of mass (models/stylus.sdf).
+    payload_mass: 0.08
+    payload_cog: [0.048, 0.0, 0.017]
     # Joint speed cap for servoJ targets (rad/s); the UR5e's limit is pi.
     max_joint_speed: 3.141592653589793
     # servoJ smoothing: lookahead time (s, 0.03..0.2) and proportional gain (100..2000).

@@ -19,9 +19,9 @@ CAMERA_BACKENDS = ("replay", "realsense", "percipio")
 class RobotConfig:
     """The UR5e e-Series controller reached over ``ur_rtde``.
 
-    ``tcp`` is the ball centre in the flange frame (UR pose vector, 25 mm cell + 50 mm stylus);
-    ``payload_mass``/``payload_cog`` are the cell (0.08 kg) plus stylus (0.01 kg) with the CoM
-    at ~20 mm along tool z. ``stale_timeout`` is how long the controller timestamp may stand
+    ``tcp`` is the ball centre in the flange frame (UR pose vector: 70 mm off the flange axis on
+    the offset bracket, 80 mm out); ``payload_mass``/``payload_cog`` are the bracket and cell
+    (0.07 kg) plus the stylus (0.01 kg) and their centre of mass (``models/stylus.sdf``). ``stale_timeout`` is how long the controller timestamp may stand
     still before the data counts as stale. ``watchdog_min_frequency`` configures the
     controller-side RTDE input watchdog: if the host stops writing for 1/f seconds, the
     controller stops the program and the arm (the stop of last resort on a dead link).
@@ -33,9 +33,9 @@ class RobotConfig:
     stale_timeout: float = 0.05
     watchdog_min_frequency: float = 20.0
     supervisor_rate: float = 250.0
-    tcp: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.075, 0.0, 0.0, 0.0])
-    payload_mass: float = 0.09
-    payload_cog: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.02])
+    tcp: list[float] = dc.field(default_factory=lambda: [0.07, 0.0, 0.08, 0.0, 0.0, 0.0])
+    payload_mass: float = 0.08
+    payload_cog: list[float] = dc.field(default_factory=lambda: [0.048, 0.0, 0.017])
     max_joint_speed: float = math.pi
     servo_lookahead_time: float = 0.1
     servo_gain: float = 300.0

@@ -5,7 +5,8 @@ at a point, collision-free against the table and the object's bounding box.
 :func:`hardprobe.station.sim_station.add_cell`, no object) plus one box for the object's
 cloud bounding box (W, m). The arm's links keep ``clearance`` from the table and the box;
 the stylus (load cell, stem and ball) is exempt from the box because it must reach into it
-to touch, and only ``ball_center`` 75 mm past the flange ever enters it.
+to touch, and only ``ball_center`` (80 mm out and 70 mm off the flange axis on its offset
+bracket, ``models/stylus.sdf``) ever enters it.
 
 Two solvers:
 

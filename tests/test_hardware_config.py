@@ -34,8 +34,8 @@ def _leaf_fields(cls, prefix=""):
 
 def test_the_example_cell_yaml_loads_and_documents_every_field():
     config = load_hardware_config()
-    assert config.robot.tcp == [0.0, 0.0, 0.075, 0.0, 0.0, 0.0]
-    assert config.robot.payload_mass == pytest.approx(0.09)
+    assert config.robot.tcp == [0.07, 0.0, 0.08, 0.0, 0.0, 0.0]
+    assert config.robot.payload_mass == pytest.approx(0.08)
     text = (HARDWARE / "cell.yaml").read_text()
     lines = text.splitlines()
     for name in _leaf_fields(HardwareConfig):

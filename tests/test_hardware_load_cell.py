@@ -9,13 +9,13 @@ import pytest
 from fakes.harness import FakeController, time_limit
 from fakes.ur5e_kinematics import tcp_pose
 
-from hardprobe.hardware.config import ForceWatchdogConfig, LoadCellHardwareConfig
+from hardprobe.hardware.config import ForceWatchdogConfig, LoadCellHardwareConfig, RobotConfig
 from hardprobe.hardware.faults import FaultError
 from hardprobe.hardware.force_watchdog import ForceWatchdog
 from hardprobe.hardware.load_cell import LoadCell
 
 Q_DOWN = [0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0]
-TCP = np.array([0.0, 0.0, 0.075, 0.0, 0.0, 0.0])
+TCP = np.array(RobotConfig().tcp)  # the ball centre the driver sets (models/stylus.sdf)
 
 
 def _pressing_block(depth: float, stiffness: float) -> dict:

@@ -25,7 +25,7 @@ from hardprobe.hardware.station import make_hardware_station
 from hardprobe.probing.hardness import fit_slope
 
 Q_DOWN = [0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0]  # tool pointing down
-TCP = np.array([0.0, 0.0, 0.075, 0.0, 0.0, 0.0])
+TCP = np.array(RobotConfig().tcp)  # the ball centre the driver sets (models/stylus.sdf)
 GAP = 0.002  # ball bottom to block top at Q_DOWN (m)
 STATION_PORTS = {
     "ur5e.position_measured",

@@ -56,9 +56,9 @@ def test_a_silent_controller_fails_within_the_timeout(fake):
 
 def test_connect_sets_tcp_payload_and_the_controller_watchdog(fake, driver):
     state = fake.state()
-    np.testing.assert_allclose(state["tcp"], [0, 0, 0.075, 0, 0, 0])
-    assert state["payload"][0] == pytest.approx(0.09)
-    np.testing.assert_allclose(state["payload"][1], [0, 0, 0.02])
+    np.testing.assert_allclose(state["tcp"], [0.07, 0, 0.08, 0, 0, 0])
+    assert state["payload"][0] == pytest.approx(0.08)
+    np.testing.assert_allclose(state["payload"][1], [0.048, 0, 0.017])
     assert state["watchdog_hz"] == pytest.approx(20.0)
     np.testing.assert_allclose(driver.sample().q, Q0, atol=1e-12)
     time.sleep(0.3)  # the supervisor keeps the watchdog fed while idle

@@ -46,7 +46,8 @@ import ur5e_kinematics as kin
 
 DT = 0.002  # controller cycle (s), e-Series 500 Hz
 JOINT_SPEED_LIMIT = np.pi  # rad/s, UR5e
-STYLUS_BALL = np.array([0.0, 0.0, 0.075, 0.0, 0.0, 0.0])  # ball centre from the flange (m)
+#: Ball centre in the flange frame (m): the offset bracket of models/stylus.sdf.
+STYLUS_BALL = np.array([0.07, 0.0, 0.08, 0.0, 0.0, 0.0])
 BALL_RADIUS = 0.0025
 
 RUNTIME_STOPPED, RUNTIME_PLAYING, RUNTIME_PAUSED = 1, 2, 4
