@@ -1,6 +1,8 @@
 """The ``hardprobe`` command line.
 
 Sub-commands:
+  simulate  explore an object in the simulated cell (the main job)
+  compare   which of two explored objects is harder, and by how much
   objects   list the object catalogue
   cell      build the simulated cell, capture one camera frame and print a summary
 The Drake-heavy imports happen inside each command, so ``hardprobe --help`` and
@@ -86,12 +88,203 @@ def _cmd_cell(args: argparse.Namespace) -> int:
     return 0
 
 
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+SESSION_KEYS = ("object", "object_pose", "num1", "num2", "strategy", "seed", "scenario")
+
+
+def _session_options(args: argparse.Namespace) -> dict:
+    """The options that define a session; on --resume they come from its session.json."""
+    import json
+    from pathlib import Path
+
+    if args.resume:
+        folder = Path(args.resume)
+        path = folder / "session.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} does not exist: {folder} is not a session folder")
+        options = json.loads(path.read_text())
+        options["out"] = str(folder)
+        return options
+    options = {key: getattr(args, key) for key in SESSION_KEYS}
+    if options["num1"] + options["num2"] == 0:
+        raise ValueError("--num1 plus --num2 must be at least 1")
+    options["out"] = args.out
+    return options
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import json
+    from datetime import datetime
+    from pathlib import Path
+
+    from hardprobe.catalogue import resolve_object
+
+    options = _session_options(args)
+    name, path = resolve_object(options["object"])
+    out = Path(options["out"] or f"results/{name}-{datetime.now():%Y%m%d-%H%M%S}")
+
+    from hardprobe.station import load_scenario
+    from hardprobe.station.session import SessionConfig, run_session
+
+    scenario = load_scenario(options["scenario"])
+    if scenario.driver != "sim":
+        raise ValueError("simulate needs a scenario with driver: sim (use 'hardprobe run')")
+    scenario.object.name = str(path)
+    if options["object_pose"] is not None:
+        scenario.object.pose = [float(v) for v in options["object_pose"]]
+    config = SessionConfig(
+        num1=options["num1"],
+        num2=options["num2"],
+        strategy=options["strategy"],
+        seed=options["seed"],
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.resume:
+        if (out / "probes.jsonl").exists():
+            raise ValueError(f"{out} already holds a session; use --resume {out} or another --out")
+        saved = {key: options[key] for key in SESSION_KEYS}
+        (out / "session.json").write_text(json.dumps(saved, indent=2) + "\n")
+    meshcat = None
+    if args.meshcat or args.record:
+        from pydrake.geometry import Meshcat, MeshcatParams
+
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+        print(f"Meshcat: {meshcat.web_url()}")
+    print(
+        f"hardprobe simulate: {name}, {config.num1} + {config.num2} probes, "
+        f"strategy {config.strategy}, seed {config.seed} -> {out}"
+    )
+    outcome = run_session(
+        scenario,
+        config,
+        out,
+        object_name=name,
+        meshcat=meshcat,
+        record=args.record,
+        resume=bool(args.resume),
+        progress=not args.no_progress,
+    )
+    _print_outcome(outcome)
+    if outcome.interrupted:
+        print(f"interrupted: resume with  hardprobe simulate --resume {out}")
+        return 130
+    return 0 if outcome.completed else 1
+
+
+def _print_outcome(outcome) -> None:
+    s = outcome.summary
+    statuses = ", ".join(f"{k} {v}" for k, v in sorted(s["statuses"].items()))
+    median = s.get("median_hardness_n_per_mm")
+    rows = [
+        ("object", s["object"]),
+        ("probes", f"{s['probes']} ({statuses})"),
+        ("median probed hardness", "-" if median is None else f"{median:.4f} N/mm"),
+        ("robot (simulated) time", f"{outcome.sim_time:.1f} s"),
+        ("wall time", f"{outcome.wall_time:.1f} s"),
+        ("outputs", str(outcome.out_dir)),
+    ]
+    width = max(len(k) for k, _ in rows)
+    for key, value in rows:
+        print(f"  {key:<{width}}  {value}")
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from hardprobe.compare import compare_sessions
+
+    c = compare_sessions(args.dir_a, args.dir_b)
+    print(f"  {'session':<14} {'probes':>6} {'median N/mm':>12} {'map median N/mm':>16}")
+    for name, n, med, mapped in (
+        (c.name_a, c.probes_a, c.median_a, c.map_median_a),
+        (c.name_b, c.probes_b, c.median_b, c.map_median_b),
+    ):
+        print(f"  {name:<14} {n:>6} {med:>12.4f} {mapped:>16.4f}")
+    print(
+        f"  ratio B/A of the median: {c.ratio:.3f} "
+        f"({int(100 * c.confidence)} % bootstrap interval {c.ratio_low:.3f}-{c.ratio_high:.3f})"
+    )
+    print(c.verdict)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hardprobe",
         description="Explore an object's hardness and geometry by active touch (UR5e + stylus).",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    simulate = sub.add_parser(
+        "simulate",
+        help="explore an object in the simulated cell: camera, GP1 then GP2 probes, outputs",
+        description="Explore an object in the simulated cell and write the session folder "
+        "(probes.jsonl, probes.csv, hardness_map.ply, summary.json, figure.png).",
+    )
+    simulate.add_argument(
+        "--object", default=DEFAULT_OBJECT, help=f"catalogue name or SDF path ({DEFAULT_OBJECT})"
+    )
+    simulate.add_argument(
+        "--object-pose",
+        nargs=6,
+        type=float,
+        metavar=("X", "Y", "Z", "ROLL", "PITCH", "YAW"),
+        help="pose of the object's frame on the table (m, rad); default: the table centre",
+    )
+    simulate.add_argument(
+        "--num1", type=_non_negative_int, default=10, help="GP1 (top surface, z-) probes (10)"
+    )
+    simulate.add_argument(
+        "--num2", type=_non_negative_int, default=30, help="GP2 (any face) probes (30)"
+    )
+    simulate.add_argument(
+        "--strategy",
+        choices=("paper", "random", "grid", "travel"),
+        default="paper",
+        help="how each next probe is chosen (paper)",
+    )
+    simulate.add_argument("--seed", type=int, default=0, help="planner seed (0)")
+    simulate.add_argument(
+        "--scenario",
+        default=None,
+        help="scenario YAML (default: the shipped default_scenario.yaml)",
+    )
+    simulate.add_argument(
+        "--out", default=None, help="session folder (default: results/<object>-<timestamp>)"
+    )
+    simulate.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="watch live in Meshcat (localhost URL printed at start)",
+    )
+    simulate.add_argument(
+        "--record",
+        action="store_true",
+        help="also write meshcat.html, a self-contained replay of the session",
+    )
+    simulate.add_argument(
+        "--resume",
+        metavar="DIR",
+        default=None,
+        help="continue the session in DIR from its probes.jsonl",
+    )
+    simulate.add_argument("--no-progress", action="store_true", help="no progress bar")
+    simulate.set_defaults(run=_cmd_simulate)
+    compare = sub.add_parser(
+        "compare",
+        help="which of two explored objects is harder, and by how much",
+        description="Compare two session folders: ratio of median probed hardness (B/A) with a "
+        "bootstrap interval, and the GP maps' medians.",
+    )
+    compare.add_argument("dir_a", help="session folder A (e.g. the raw steak)")
+    compare.add_argument("dir_b", help="session folder B (e.g. the cooked steak)")
+    compare.set_defaults(run=_cmd_compare)
     objects = sub.add_parser("objects", help="list the object catalogue, one line each")
     objects.set_defaults(run=_cmd_objects)
     cell = sub.add_parser(
@@ -109,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except (ValueError, FileNotFoundError) as error:
+    except (ValueError, FileNotFoundError, RuntimeError) as error:
         print(f"hardprobe: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -21,10 +21,11 @@ class RobotConfig:
 
     ``tcp`` is the ball centre in the flange frame (UR pose vector: 70 mm off the flange axis on
     the offset bracket, 80 mm out); ``payload_mass``/``payload_cog`` are the bracket and cell
-    (0.07 kg) plus the stylus (0.01 kg) and their centre of mass (``models/stylus.sdf``). ``stale_timeout`` is how long the controller timestamp may stand
-    still before the data counts as stale. ``watchdog_min_frequency`` configures the
-    controller-side RTDE input watchdog: if the host stops writing for 1/f seconds, the
-    controller stops the program and the arm (the stop of last resort on a dead link).
+    (0.07 kg) plus the stylus (0.01 kg) and their centre of mass (``models/stylus.sdf``).
+    ``stale_timeout`` is how long the controller timestamp may stand still before the data
+    counts as stale. ``watchdog_min_frequency`` configures the controller-side RTDE input
+    watchdog: if the host stops writing for 1/f seconds, the controller stops the program and
+    the arm (the stop of last resort on a dead link).
     """
 
     ip: str = "192.168.1.10"
