@@ -137,7 +137,8 @@ class GpPlanner(LeafSystem):
             cloud = self._read_cloud(context)
             if cloud is None:
                 return
-            new = PlannerState(cloud=cloud[0], normals=cloud[1])
+            # Results already in the state (a resumed session) are replayed, not re-probed.
+            new = replace(current, cloud=cloud[0], normals=cloud[1])
             new = replace(new, target=self._planner(new).next_target())
         else:
             if current.target is None or not self._result_in.HasValue(context):

@@ -51,6 +51,10 @@ FIXED_SEEDS: tuple[tuple[float, ...], ...] = (
 #: Bodies of the UR5e whose collision with the table is never possible in use (the base on
 #: the table top).
 _BASE_BODIES = ("base_link", "link_1")
+#: The IK asks this much more than ``clearance`` (m): the solver meets the distance constraint
+#: only to its tolerance, and a solution 10 um short of the clearance failed
+#: :meth:`ProbeIk.collision_free` (seen at side faces 2 cm above the table).
+_SOLVE_MARGIN = 5e-4
 _STYLUS_BODIES = ("load_cell", "stylus")
 
 
@@ -197,7 +201,7 @@ class ProbeIk:
             self._world, u, self._ball, np.array([0.0, 0.0, 1.0]), 0.0, self.angle_tolerance
         )
         if avoid_collisions:
-            ik.AddMinimumDistanceLowerBoundConstraint(self.clearance, 0.03)
+            ik.AddMinimumDistanceLowerBoundConstraint(self.clearance + _SOLVE_MARGIN, 0.03)
         prog = ik.get_mutable_prog()
         q = ik.q()
         prog.AddQuadraticErrorCost(np.eye(6), q_current, q)

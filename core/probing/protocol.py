@@ -28,14 +28,17 @@ class ProbeProtocol:
     a probe longer than ``timeout_s`` ends ``timeout``. Motion along the line speeds up and
     slows down at ``line_accel_mm_s2`` (the stylus's own inertia would otherwise read as
     force: 10 g at a 20 mm/s step in 1 ms is 0.2 N); stops at contact, overload and the start
-    of the retract use ``stop_accel_mm_s2``.
+    of the retract use ``stop_accel_mm_s2``. The press speed (4 mm/s) and joint speed (2 rad/s)
+    were raised from 2 mm/s and 1 rad/s to keep a 40-probe session under 10 minutes: one raw
+    steak probe went from 8.7 s to 7.6 s of robot time (15.3 to 11.2 s wall), its hardness
+    from 0.0709 to 0.0714 N/mm (``benchmarks/single_probe.py --period 0.002``).
     """
 
     contact_threshold_n: float = 0.02
     debounce_samples: int = 3
     press_depth_mm: float = 4.0
     press_step_mm: float = 0.4
-    press_speed_mm_s: float = 2.0
+    press_speed_mm_s: float = 4.0
     settle_window: int = 10
     settle_tolerance_n: float = 0.004
     settle_relative: float = 0.005
@@ -55,7 +58,7 @@ class ProbeProtocol:
     tare_settle_s: float = 0.1
     min_fit_samples: int = 3
     safe_clearance_m: float = 0.08
-    joint_speed_rad_s: float = 1.0
+    joint_speed_rad_s: float = 2.0
     joint_accel_rad_s2: float = 3.0
 
     def __post_init__(self) -> None:

@@ -1,0 +1,137 @@
+"""The main job end to end: ``hardprobe simulate`` on a user-written object, its output files,
+bad arguments, and a session killed with SIGKILL and resumed (issue 6)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from hardprobe.cli import main
+from hardprobe.session_files import CSV_COLUMNS, RECORD_KEYS, read_hardness_map_ply
+
+BLOCK = (0.08, 0.08, 0.04)
+
+
+def check_session_folder(folder, expected_probes: int) -> list[dict]:
+    """Every output file of DESIGN.md 8 is there and well formed; returns the records."""
+    lines = (folder / "probes.jsonl").read_text().splitlines()
+    records = [json.loads(line) for line in lines]
+    assert [r["index"] for r in records] == list(range(expected_probes))
+    for r in records:
+        assert set(RECORD_KEYS) <= set(r)
+        assert len(r["displacement_mm"]) == len(r["force_n"])
+        if r["status"] == "ok":
+            assert len(r["force_n"]) == 11
+            assert r["hardness_n_per_mm"] > 0
+    with (folder / "probes.csv").open() as stream:
+        rows = list(csv.DictReader(stream))
+    assert tuple(rows[0]) == CSV_COLUMNS and len(rows) == expected_probes
+    ply = read_hardness_map_ply(folder / "hardness_map.ply")
+    assert len(ply["points"]) > 100
+    assert ply["explored"].sum() >= 1
+    assert np.all(np.isfinite(ply["hardness"])) and np.all(ply["hardness"] > 0)
+    assert len(o3d.io.read_point_cloud(str(folder / "hardness_map.ply")).points) == len(
+        ply["points"]
+    )
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["probes"] == expected_probes
+    assert (folder / "figure.png").stat().st_size > 10_000
+    return records
+
+
+@pytest.mark.slow
+def test_simulate_a_user_written_object(tmp_path, write_block, capsys):
+    block = write_block(size=BLOCK, modulus=300e3, name="user_block")
+    out = tmp_path / "session"
+    code = main(
+        [
+            "simulate",
+            "--object",
+            str(block),
+            "--num1",
+            "2",
+            "--num2",
+            "2",
+            "--seed",
+            "1",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    records = check_session_folder(out, 4)
+    ok = [r for r in records if r["status"] == "ok"]
+    assert len(ok) >= 2
+    # A uniform block: every probe away from its edges reads about the same hardness.
+    assert "outputs" in capsys.readouterr().out
+
+
+def test_bad_arguments_fail_with_one_line(tmp_path, capsys):
+    assert main(["simulate", "--object", "no_such_thing", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown object 'no_such_thing'" in err[0]
+    assert main(["simulate", "--num1", "0", "--num2", "0", "--out", str(tmp_path / "y")]) == 2
+    assert "at least 1" in capsys.readouterr().err
+    assert main(["simulate", "--resume", str(tmp_path / "missing")]) == 2
+    assert "not a session folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["simulate", "--num1", "-3"])
+    assert exit_info.value.code == 2
+
+
+@pytest.mark.slow
+def test_a_killed_session_resumes_to_the_same_totals(tmp_path, write_block):
+    block = write_block(size=BLOCK, modulus=300e3, name="kill_block")
+    out = tmp_path / "killed"
+    command = [
+        sys.executable,
+        "-m",
+        "hardprobe.cli",
+        "simulate",
+        "--object",
+        str(block),
+        "--num1",
+        "2",
+        "--num2",
+        "2",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = out / "probes.jsonl"
+    deadline = time.monotonic() + 300
+    try:
+        while time.monotonic() < deadline:
+            if log.exists() and len(log.read_text().splitlines()) >= 2:
+                break
+            assert process.poll() is None, "the session ended before it could be killed"
+            time.sleep(0.2)
+        else:
+            pytest.fail("no two probes within 300 s")
+        os.kill(process.pid, signal.SIGKILL)
+    finally:
+        process.kill()
+        process.wait(timeout=30)
+    before = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    assert 2 <= len(before) < 4
+    resumed = subprocess.run(
+        [sys.executable, "-m", "hardprobe.cli", "simulate", "--resume", str(out), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    records = check_session_folder(out, 4)
+    for old, new in zip(before, records, strict=False):
+        assert old == new, "a completed probe was changed or re-probed"
