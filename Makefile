@@ -29,7 +29,7 @@ $(STAMP): pyproject.toml | system-deps
 	touch $(STAMP)
 
 demo: setup
-	$(BIN)/hardprobe cell
+	$(BIN)/hardprobe simulate
 
 test: setup
 	$(BIN)/python -m pytest -q

@@ -50,7 +50,7 @@ from pydrake.math import RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from hardprobe.frames import BALL_RADIUS, direction_vector
-from hardprobe.probing.hardness import fit_curve
+from hardprobe.probing.hardness import contact_penetration_mm, fit_curve
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.probing.records import ProbeResult, ProbeTarget
 from hardprobe.station.scenario import Scenario
@@ -248,14 +248,18 @@ class ProbeController(LeafSystem):
         self._target_in = self.DeclareAbstractInputPort("target", AbstractValue.Make(None))
         self._cloud_in = self.DeclareAbstractInputPort("object_cloud", AbstractValue.Make(None))
         self._state = self.DeclareAbstractState(AbstractValue.Make(ControllerState(q_cmd=q0)))
-        self.DeclareVectorOutputPort("ur5e.position", 6, self._output_q)
+        # Outputs read only the state: no direct feedthrough, so a station whose outputs
+        # conservatively depend on ``ur5e.position`` (the hardware one) closes no algebraic loop.
+        on_state = {self.abstract_state_ticket(self._state)}
+        self.DeclareVectorOutputPort("ur5e.position", 6, self._output_q, on_state)
         self.DeclareAbstractOutputPort(
-            "probe_result", lambda: AbstractValue.Make(None), self._output_result
+            "probe_result", lambda: AbstractValue.Make(None), self._output_result, on_state
         )
         self.DeclareAbstractOutputPort(
             "status",
             lambda: AbstractValue.Make(ControllerStatus("idle", None)),
             self._output_status,
+            on_state,
         )
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
@@ -569,6 +573,7 @@ class ProbeController(LeafSystem):
             fits = fit_curve(d, f)
             hardness, r2 = fits.linear.slope, fits.linear.r2
             extra.update(fits.as_dict())
+            extra["penetration_mm"] = contact_penetration_mm(d, f)
         result = ProbeResult(
             target=s.target,
             status=status,

@@ -105,3 +105,32 @@ def test_protocol_defaults_and_validation():
         ProbeProtocol(debounce_samples=2.5)
     with pytest.raises(ValueError, match="approach_distance"):
         ProbeProtocol(approach_distance_mm=20.0)
+
+
+def test_contact_penetration_is_recovered_from_a_square_law_curve():
+    from hardprobe.probing.hardness import contact_penetration_mm
+
+    d = np.arange(11) * 0.4
+    for delta in (0.0, 0.4, 1.06):
+        f = 0.05 * (d + delta) ** 2
+        assert contact_penetration_mm(d, f) == pytest.approx(delta, abs=1e-9)
+    assert np.isnan(contact_penetration_mm(d[:2], (0.05 * d**2)[:2]))
+    assert np.isnan(contact_penetration_mm(d, np.zeros_like(d)))
+
+
+def test_the_planner_learns_the_surface_behind_the_threshold_crossing():
+    from hardprobe.planning.planner import surface_point
+    from hardprobe.probing.records import ProbeResult, ProbeTarget
+
+    target = ProbeTarget(0, 2, [0.06, 0.0, 0.01], "x-")
+    result = ProbeResult(
+        target,
+        "ok",
+        contact_point=[0.059, 0.0, 0.01],
+        hardness_n_per_mm=0.1,
+        extra={"penetration_mm": 1.0},
+    )
+    # x- moves in -x: the surface is 1 mm back, towards +x.
+    np.testing.assert_allclose(surface_point(result), [0.060, 0.0, 0.01])
+    plain = ProbeResult(target, "ok", contact_point=[0.059, 0.0, 0.01], hardness_n_per_mm=0.1)
+    np.testing.assert_allclose(surface_point(plain), [0.059, 0.0, 0.01])

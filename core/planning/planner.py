@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.gaussian_process.kernels import Kernel
 
-from hardprobe.frames import BALL_RADIUS, DIRECTION_NAMES
+from hardprobe.frames import BALL_RADIUS, DIRECTION_NAMES, direction_vector
 from hardprobe.perception import RefinedCloud, choose_directions, exploration_space
 from hardprobe.planning.gp_engine import IncrementalGp
 from hardprobe.planning.gp_reference import SklearnGp
@@ -68,6 +68,19 @@ class Measurement:
     contact_point: np.ndarray | None
     hardness: float
     used: bool
+
+
+def surface_point(result: ProbeResult) -> np.ndarray | None:
+    """The object's surface point a probe found (W, m): its contact point at the force threshold
+    moved back along the probe direction by the penetration the controller estimated from the
+    curve (``extra["penetration_mm"]``, extrapolated to zero force); the contact point as it is
+    when there is no estimate."""
+    if result.contact_point is None:
+        return None
+    depth = result.extra.get("penetration_mm")
+    if depth is None or not np.isfinite(depth):
+        return result.contact_point
+    return result.contact_point - 1e-3 * float(depth) * direction_vector(result.target.direction)
 
 
 def lognormal_moments(mu: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -381,6 +394,7 @@ class TwoLayerGpPlanner:
             target, status = measurement.target, measurement.status
             contact_point, hardness = measurement.contact_point, measurement.hardness_n_per_mm
             failed = status not in ("ok", "overload")
+            contact_point = surface_point(measurement)
         elif isinstance(measurement, ProbeTarget):
             target, status, failed = measurement, "ok", False
         else:

@@ -105,6 +105,30 @@ def fit_power(displacement_mm, force_n, exponent: float) -> PowerFit:
     return PowerFit(float(exponent), c, r2, rms)
 
 
+def contact_penetration_mm(
+    displacement_mm, force_n, exponent: float = 2.0, max_displacement_mm: float = 1.3
+) -> float:
+    """How deep the ball already was when the force crossed the contact threshold (mm).
+
+    Soft objects reach the 0.02 N threshold ~1 mm inside the surface (DESIGN.md 5). Near
+    contact the force follows F = c (d + delta)^n, n = 2 for the simulated hydroelastic ball
+    (n = 1.5 for Hertz), with d measured from the crossing; so F^(1/n) is linear in d and
+    extrapolating it back to zero force gives delta = intercept / slope. Only the samples
+    with d <= ``max_displacement_mm`` are used (the law holds while the ball is less than
+    half buried). Returns NaN when fewer than 3 such samples have positive force or the fit
+    does not rise; never negative.
+    """
+    d = np.asarray(displacement_mm, dtype=float).reshape(-1)
+    f = np.asarray(force_n, dtype=float).reshape(-1)
+    keep = (d <= max_displacement_mm) & (f > 0) & np.isfinite(d) & np.isfinite(f)
+    if keep.sum() < 3:
+        return math.nan
+    slope, intercept = np.polyfit(d[keep], f[keep] ** (1.0 / exponent), 1)
+    if not slope > 0:
+        return math.nan
+    return max(0.0, float(intercept / slope))
+
+
 def fit_curve(displacement_mm, force_n) -> CurveFit:
     """The paper's slope plus the square-law (hydroelastic) and Hertz (d^1.5) fits."""
     return CurveFit(
