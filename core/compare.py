@@ -80,7 +80,8 @@ def session_hardness(directory: str | Path) -> tuple[str, np.ndarray, float]:
         ],
         dtype=float,
     )
-    values = values[np.isfinite(values)]
+    # A slope <= 0 is no hardness (a ball sliding off an edge); the planner skips it too.
+    values = values[np.isfinite(values) & (values > 0)]
     if len(values) < 3:
         raise ValueError(f"{directory}: fewer than 3 successful probes to compare")
     name = directory.name

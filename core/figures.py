@@ -90,6 +90,7 @@ def plot_session_figure(
             ax.set_xlabel("x (mm)")
             ax.set_ylabel("y (mm)")
             ax.legend(loc="upper left", fontsize=8, markerscale=2)
+    fig.subplots_adjust(wspace=0.45, hspace=0.3)
     fig.colorbar(scatter, ax=fig.axes, shrink=0.6, label="hardness (N/mm)")
     fig.suptitle(title)
     fig.savefig(path, dpi=110)

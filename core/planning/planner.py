@@ -43,7 +43,13 @@ import numpy as np
 from sklearn.gaussian_process.kernels import Kernel
 
 from hardprobe.frames import BALL_RADIUS, DIRECTION_NAMES, direction_vector
-from hardprobe.perception import RefinedCloud, choose_directions, exploration_space
+from hardprobe.perception import (
+    RefinedCloud,
+    choose_directions,
+    distance_to_outline,
+    exploration_space,
+    object_outline,
+)
 from hardprobe.planning.gp_engine import IncrementalGp
 from hardprobe.planning.gp_reference import SklearnGp
 from hardprobe.planning.hardness_map import HardnessMap
@@ -68,6 +74,17 @@ class Measurement:
     contact_point: np.ndarray | None
     hardness: float
     used: bool
+
+
+def _keep_z_minus_off_the_edge(
+    cloud: np.ndarray, directions: Sequence[str | None], inset: float
+) -> list[str | None]:
+    """Phase-2 ``z-`` only where the ball lands ``inset`` inside the outline, as E1: a ball
+    centred on the rim straddles it and slides off (the default run's rim probes read 0 to
+    0.01 N/mm, some negative, against 0.07 N/mm inside). Rim points become unprobeable."""
+    outline = object_outline(cloud)
+    near_rim = distance_to_outline(cloud[:, :2], outline) < inset
+    return [None if d == "z-" and rim else d for d, rim in zip(directions, near_rim, strict=True)]
 
 
 def surface_point(result: ProbeResult) -> np.ndarray | None:
@@ -236,6 +253,7 @@ class TwoLayerGpPlanner:
         self._ok1 = np.array([d == "z-" for d in dirs1], dtype=bool)
         if directions is None:
             directions = choose_directions(self._cloud, self._cloud, normals, **options)
+            directions = _keep_z_minus_off_the_edge(self._cloud, directions, edge_inset)
         self._dirs2 = _validated_directions(directions, n)
         self._ok2 = self._first & np.array([d is not None for d in self._dirs2], dtype=bool)
         if not (np.any(self._ok1) and num1) and not (np.any(self._ok2) and num2):
