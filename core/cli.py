@@ -5,6 +5,7 @@ Sub-commands:
   compare   which of two explored objects is harder, and by how much
   objects   list the object catalogue
   cell      build the simulated cell, capture one camera frame and print a summary
+  run       explore an object on the real cell (UR5e over RTDE, load cell, depth camera)
 The Drake-heavy imports happen inside each command, so ``hardprobe --help`` and
 ``hardprobe objects`` start fast.
 """
@@ -197,6 +198,176 @@ def _print_outcome(outcome) -> None:
         print(f"  {key:<{width}}  {value}")
 
 
+RUN_KEYS = ("object_name", "num1", "num2", "strategy", "seed", "scenario")
+
+#: Exit code of a session the real cell stopped (a hardware fault).
+EXIT_FAULT = 3
+
+
+def _run_options(args: argparse.Namespace) -> dict:
+    """The options of a real-cell session; on --resume they come from its session.json."""
+    import json
+    from pathlib import Path
+
+    if args.resume:
+        path = Path(args.resume) / "session.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path} does not exist: {args.resume} is not a session folder")
+        options = json.loads(path.read_text())
+        missing = [key for key in RUN_KEYS if key not in options]
+        if missing:
+            raise ValueError(f"{path} is not a 'hardprobe run' session (no {', '.join(missing)})")
+        options["out"] = args.resume
+        return options
+    if args.scenario is None:
+        raise ValueError("run needs --scenario CELL.yaml (see hardware/cell.yaml)")
+    options = {key: getattr(args, key) for key in RUN_KEYS}
+    if options["num1"] + options["num2"] == 0:
+        raise ValueError("--num1 plus --num2 must be at least 1")
+    options["scenario"] = str(Path(args.scenario).resolve())  # a resume may start elsewhere
+    options["out"] = args.out
+    return options
+
+
+def _load_cell_scenario(path: str):
+    """The scenario of ``path``, which must drive the real cell (``driver: hardware``)."""
+    from hardprobe.station import load_scenario
+
+    scenario = load_scenario(path)
+    if scenario.driver != "hardware":
+        raise ValueError(f"{path} has driver: {scenario.driver}; 'run' needs driver: hardware")
+    scenario.hardware.validate()
+    return scenario
+
+
+def _confirm_motion(scenario) -> None:
+    """Asks on the terminal before the arm moves; refuses without a terminal or on EOF."""
+    if not sys.stdin.isatty():
+        raise ValueError("refusing to move the arm: stdin is not a terminal (confirm with --yes)")
+    robot = scenario.hardware.robot
+    try:
+        answer = input(f"The UR5e at {robot.ip} will move. Is the cell clear? [y/N] ")
+    except EOFError:
+        answer = ""
+    if answer.strip().lower() not in ("y", "yes"):
+        raise ValueError("not confirmed: the arm was not moved")
+
+
+def _dry_run(scenario, config, samples: int) -> int:
+    """Connects, reads joints, force and one cloud, then checks standoff reachability by IK.
+
+    The station's command input stays unconnected, so no command is ever sent; the station is
+    closed before the (long, GIL-holding) planning so its watchdogs are not starved meanwhile.
+    """
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+
+    from hardprobe.hardware.station import make_hardware_station
+    from hardprobe.station.session import check_reachability
+
+    station = make_hardware_station(scenario)
+    try:
+        simulator = Simulator(station)
+        simulator.Initialize()
+        context = simulator.get_context()
+        station.check(context)
+        q = np.array(station.GetOutputPort("ur5e.position_measured").Eval(context))
+        force = float(station.GetOutputPort("stylus.force").Eval(context)[0])
+        points = np.asarray(station.GetOutputPort("camera.point_cloud").Eval(context).xyzs()).T
+    finally:
+        station.close()
+    points = points[np.all(np.isfinite(points), axis=1)]
+    print(f"  joints (rad)  {np.round(q, 4).tolist()}")
+    print(f"  stylus force  {force:+.3f} N (tared)")
+    print(f"  camera cloud  {len(points)} points")
+    for r in check_reachability(scenario, config, points, q, samples):
+        print(
+            f"  phase {r.phase}: {r.reachable}/{r.checked} checked standoff poses reachable "
+            f"({r.candidates} candidates)"
+        )
+    print("dry run: nothing was moved")
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from datetime import datetime
+    from pathlib import Path
+
+    from hardprobe.station.session import SessionConfig
+
+    options = _run_options(args)
+    scenario = _load_cell_scenario(options["scenario"])
+    config = SessionConfig(
+        num1=options["num1"],
+        num2=options["num2"],
+        strategy=options["strategy"],
+        seed=options["seed"],
+    )
+    name = options["object_name"]
+    print(
+        f"hardprobe run: {name} on the UR5e at {scenario.hardware.robot.ip}, "
+        f"{config.num1} + {config.num2} probes, strategy {config.strategy}, seed {config.seed}"
+    )
+    try:
+        if args.dry_run:
+            return _dry_run(scenario, config, args.dry_run_samples)
+        out = Path(options["out"] or f"results/{name}-{datetime.now():%Y%m%d-%H%M%S}")
+        if not args.resume and (out / "probes.jsonl").exists():
+            raise ValueError(f"{out} already holds a session; use --resume {out} or another --out")
+        if not args.yes:
+            _confirm_motion(scenario)
+        return _run_on_cell(scenario, config, out, options, bool(args.resume), args.no_progress)
+    except OSError as error:  # connection, serial port or camera: one line, no traceback
+        if isinstance(error, FileNotFoundError):
+            raise
+        print(f"hardprobe: error: {error}", file=sys.stderr)
+        return 2
+
+
+def _run_on_cell(scenario, config, out, options: dict, resume: bool, no_progress: bool) -> int:
+    """Runs the session Diagram on the hardware station, which is closed whatever happens."""
+    import json
+
+    from hardprobe.hardware.station import make_hardware_station
+    from hardprobe.station.session import run_session
+
+    out.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        saved = {key: options[key] for key in RUN_KEYS}
+        (out / "session.json").write_text(json.dumps(saved, indent=2) + "\n")
+    stations = []
+
+    def connect():
+        stations.append(make_hardware_station(scenario))
+        return stations[-1]
+
+    try:
+        outcome = run_session(
+            scenario,
+            config,
+            out,
+            object_name=options["object_name"],
+            resume=resume,
+            progress=not no_progress,
+            station=connect,
+        )
+    finally:
+        for station in stations:
+            station.close()
+    _print_outcome(outcome)
+    if outcome.fault:
+        print(
+            f"hardprobe: stopped by {outcome.fault}; the arm is halted, {len(outcome.records)} "
+            f"probes are in {out / 'probes.jsonl'} (resume with --resume {out})",
+            file=sys.stderr,
+        )
+        return EXIT_FAULT
+    if outcome.interrupted:
+        print(f"interrupted: resume with  hardprobe run --resume {out}")
+        return 130
+    return 0 if outcome.completed else 1
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from hardprobe.compare import compare_sessions
 
@@ -295,7 +466,55 @@ def build_parser() -> argparse.ArgumentParser:
     cell.add_argument("--meshcat", action="store_true", help="show the cell in Meshcat (localhost)")
     cell.add_argument("--save-cloud", metavar="PATH.ply", help="write the cloud above the table")
     cell.set_defaults(run=_cmd_cell)
+    _add_run_parser(sub)
     return parser
+
+
+def _add_run_parser(sub) -> None:
+    run = sub.add_parser(
+        "run",
+        help="explore an object on the real cell (UR5e over RTDE, load cell, depth camera)",
+        description="Run the session Diagram on the real cell in real time and write the session "
+        "folder. A hardware fault stops the arm, logs the probe in progress as fault:<kind> and "
+        f"exits with code {EXIT_FAULT}.",
+    )
+    run.add_argument(
+        "--scenario", default=None, help="cell scenario YAML with driver: hardware (required)"
+    )
+    run.add_argument("--object-name", default="object", help="name of the object (object)")
+    run.add_argument(
+        "--num1", type=_non_negative_int, default=10, help="GP1 (top surface, z-) probes (10)"
+    )
+    run.add_argument(
+        "--num2", type=_non_negative_int, default=30, help="GP2 (any face) probes (30)"
+    )
+    run.add_argument(
+        "--strategy",
+        choices=("paper", "random", "grid", "travel"),
+        default="paper",
+        help="how each next probe is chosen (paper)",
+    )
+    run.add_argument("--seed", type=int, default=0, help="planner seed (0)")
+    run.add_argument(
+        "--out", default=None, help="session folder (default: results/<object>-<timestamp>)"
+    )
+    run.add_argument("--resume", metavar="DIR", default=None, help="continue the session in DIR")
+    run.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="connect, read joints, force and one cloud, check standoff reachability; no motion",
+    )
+    run.add_argument(
+        "--dry-run-samples",
+        type=_non_negative_int,
+        default=20,
+        help="candidates per phase checked by IK in a dry run (0 = all; 20)",
+    )
+    run.add_argument(
+        "--yes", action="store_true", help="do not ask for confirmation before moving the arm"
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.set_defaults(run=_cmd_run)
 
 
 def main(argv: list[str] | None = None) -> int:

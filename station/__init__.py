@@ -14,7 +14,11 @@ def make_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diagram:
         from hardprobe.station.sim_station import make_sim_station
 
         return make_sim_station(scenario, meshcat)
-    raise NotImplementedError("the hardware station is not built yet (issue 7); use driver: sim")
+    if meshcat is not None:
+        raise ValueError("the hardware station draws nothing; run the session without Meshcat")
+    from hardprobe.hardware.station import make_hardware_station
+
+    return make_hardware_station(scenario)
 
 
 __all__ = ["Scenario", "load_scenario", "make_station"]

@@ -12,6 +12,13 @@ A monitor appends every finished probe to ``probes.jsonl`` before the next one s
 it in Meshcat and advances the progress bar; at the end it writes the other session files
 (DESIGN.md 8). ``resume`` replays a session's completed probes into the planner's initial
 state, so they are not probed again and the totals stay the same.
+
+On the real cell the station also has a ``hardware.fault`` output (empty while healthy, else
+``fault:<kind>: <message>``; the device systems catch every FaultError into it). The monitor
+ends the run on the step it turns non-empty; the probe in progress is then logged as failed
+with status ``fault:<kind>``, the files are written for what was done, and the outcome
+carries the fault. The driver has already halted the arm; nothing here moves it again or
+unlocks a protective stop.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -27,10 +35,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 
 from hardprobe.figures import plot_session_figure
-from hardprobe.frames import BALL_RADIUS
+from hardprobe.frames import BALL_RADIUS, direction_vector
 from hardprobe.perception import SegmentationConfig
 from hardprobe.probing.protocol import ProbeProtocol
-from hardprobe.probing.records import ProbeResult
+from hardprobe.probing.records import ProbeResult, ProbeTarget
 from hardprobe.session_files import (
     ProbeLog,
     read_probe_log,
@@ -45,7 +53,10 @@ from hardprobe.station.scenario import Scenario
 from hardprobe.station.session_view import SessionView
 from hardprobe.systems.gp_planner import GpPlanner, PlannerState
 from hardprobe.systems.object_cloud_camera import ObjectCloudCamera
-from hardprobe.systems.probe_controller import ProbeController
+from hardprobe.systems.probe_controller import ControllerState, ProbeController
+
+#: The hardware station's fault output (not part of the DESIGN.md 3 contract: sim has none).
+FAULT_PORT = "hardware.fault"
 
 
 @dc.dataclass
@@ -87,32 +98,47 @@ def camera_position(scenario: Scenario) -> tuple[float, float, float]:
     return tuple(float(v) for v in X_WC_of(scenario.hardware.camera).translation())
 
 
+def planner_options(config: SessionConfig) -> dict:
+    """The keyword arguments of the session's :class:`TwoLayerGpPlanner`."""
+    return {
+        "num1": config.num1,
+        "num2": config.num2,
+        "strategy": config.strategy,
+        "seed": config.seed,
+        "direction_options": {
+            "table_clearance": config.lateral_min_height - BALL_RADIUS,
+            "facet_tolerance": config.facet_tolerance,
+        },
+    }
+
+
 def build_session(
-    scenario: Scenario, config: SessionConfig, meshcat: Meshcat | None = None
+    scenario: Scenario,
+    config: SessionConfig,
+    meshcat: Meshcat | None = None,
+    station: Diagram | Callable[[], Diagram] | None = None,
 ) -> Session:
-    """Station + camera system + GP planner + probe controller, wired once."""
+    """Station + camera system + GP planner + probe controller, wired once.
+
+    ``station``: a station with the ports of DESIGN.md 3, or a function that builds one (the
+    caller owns and closes it, e.g. a hardware station), else ``make_station(scenario,
+    meshcat)``. It is built last: a hardware station connects, and its device threads start,
+    only after the IK plants of the controller are built (that build holds the GIL ~0.2 s).
+    """
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", make_station(scenario, meshcat))
     camera = builder.AddNamedSystem(
         "camera",
         ObjectCloudCamera(SegmentationConfig(camera_position=camera_position(scenario))),
     )
-    planner = builder.AddNamedSystem(
-        "planner",
-        GpPlanner(
-            num1=config.num1,
-            num2=config.num2,
-            strategy=config.strategy,
-            seed=config.seed,
-            direction_options={
-                "table_clearance": config.lateral_min_height - BALL_RADIUS,
-                "facet_tolerance": config.facet_tolerance,
-            },
-        ),
-    )
+    planner = builder.AddNamedSystem("planner", GpPlanner(**planner_options(config)))
     controller = builder.AddNamedSystem(
         "controller", ProbeController(scenario, protocol=config.protocol)
     )
+    if station is None:
+        station = make_station(scenario, meshcat)
+    elif callable(station) and not isinstance(station, Diagram):
+        station = station()
+    station = builder.AddNamedSystem("station", station)
     builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())
     builder.Connect(camera.GetOutputPort("object_cloud"), planner.GetInputPort("object_cloud"))
     builder.Connect(camera.GetOutputPort("object_cloud"), controller.GetInputPort("object_cloud"))
@@ -142,6 +168,8 @@ class SessionOutcome:
     wall_time: float
     sim_time: float
     summary: dict
+    #: ``fault:<kind>: <message>`` when the real cell stopped the session, else None.
+    fault: str | None = None
 
 
 class _Recorder:
@@ -157,6 +185,10 @@ class _Recorder:
         self._logged = {r["index"] for r in records}
         self._shown_target = None
         self._raw_shown = False
+        station = session.station
+        self._fault_port = (
+            station.GetOutputPort(FAULT_PORT) if station.HasOutputPort(FAULT_PORT) else None
+        )
         self.t_start = time.perf_counter()
 
     def __call__(self, root_context) -> EventStatus:
@@ -165,12 +197,29 @@ class _Recorder:
             controller.GetMyContextFromRoot(root_context)
         )
         if isinstance(result, ProbeResult) and result.index not in self._logged:
-            self._logged.add(result.index)
-            self.records.append(self._log.append(result))
-            self._on_probe(result, root_context.get_time())
+            self.log_result(result, root_context.get_time())
         if self._view is not None:
             self._draw_live(root_context)
+        fault = self.fault(root_context)
+        if fault:
+            return EventStatus.ReachedTermination(self._session.station, fault)
         return EventStatus.Succeeded()
+
+    def log_result(self, result: ProbeResult, t: float) -> None:
+        """Appends ``result`` to probes.jsonl (flushed) and shows it."""
+        self._logged.add(result.index)
+        self.records.append(self._log.append(result))
+        self._on_probe(result, t)
+
+    def logged(self, index: int) -> bool:
+        return index in self._logged
+
+    def fault(self, root_context) -> str:
+        """The station's fault text (empty while healthy, and always on the sim station)."""
+        if self._fault_port is None:
+            return ""
+        station = self._session.station
+        return self._fault_port.Eval(station.GetMyContextFromRoot(root_context))
 
     def _on_probe(self, result: ProbeResult, t: float) -> None:
         if self._progress is not None:
@@ -228,8 +277,13 @@ def run_session(
     resume: bool = False,
     progress: bool = True,
     realtime: bool | None = None,
+    station: Diagram | Callable[[], Diagram] | None = None,
 ) -> SessionOutcome:
-    """Runs (or resumes) a session and writes its files into ``out_dir``."""
+    """Runs (or resumes) a session and writes its files into ``out_dir``.
+
+    ``station``: as for :func:`build_session`. A hardware fault ends the run with
+    ``outcome.fault`` set (see the module docstring); it is not raised.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     log = ProbeLog(out_dir / "probes.jsonl")
@@ -242,7 +296,7 @@ def run_session(
     elif log.path.exists() and log.path.stat().st_size > 0:
         raise ValueError(f"{out_dir} already holds a session; use --resume or another --out")
     total = config.num1 + config.num2
-    session = build_session(scenario, config, meshcat)
+    session = build_session(scenario, config, meshcat, station)
     simulator = Simulator(session.diagram)
     context = simulator.get_mutable_context()
     if records:
@@ -265,9 +319,10 @@ def run_session(
     done_port = session.planner.GetOutputPort("done")
     time_cap = config.max_time_per_probe * (total - len(records) + 1)
     interrupted = False
+    fault = ""
     t0 = time.perf_counter()
-    simulator.Initialize()
     try:
+        simulator.Initialize()
         while done_port.Eval(planner_context)[0] < 0.5:
             if context.get_time() > time_cap:
                 raise RuntimeError(
@@ -275,22 +330,64 @@ def run_session(
                     f"({config.max_time_per_probe:.0f} s per probe); see {log.path}"
                 )
             simulator.AdvanceTo(context.get_time() + 0.25)
+            fault = recorder.fault(context)
+            if fault:
+                break
     except KeyboardInterrupt:
         interrupted = True
         _finish_current_probe(simulator, recorder, config)
+        fault = recorder.fault(context)
     finally:
         if bar is not None:
             bar.close()
+    if fault:
+        _log_fault_probe(session, context, recorder, fault)
     wall = time.perf_counter() - t0
     if meshcat is not None and record:
         meshcat.StopRecording()
         meshcat.PublishRecording()
         (out_dir / "meshcat.html").write_text(meshcat.StaticHtml())
     summary = write_outputs(session, context, out_dir, records, object_name, wall, config)
-    completed = not interrupted and done_port.Eval(planner_context)[0] >= 0.5
+    completed = not interrupted and not fault and done_port.Eval(planner_context)[0] >= 0.5
     return SessionOutcome(
-        out_dir, records, completed, interrupted, wall, context.get_time(), summary
+        out_dir, records, completed, interrupted, wall, context.get_time(), summary, fault or None
     )
+
+
+def fault_kind(fault: str) -> str:
+    """``link_lost`` of ``fault:link_lost: the RTDE connection ... is closed``."""
+    return fault.split(":")[1].strip() if fault.startswith("fault:") else "unknown"
+
+
+def _log_fault_probe(session: Session, context, recorder: _Recorder, fault: str) -> None:
+    """Logs the probe the fault interrupted as failed, ``fault:<kind>``, with its partial curve.
+
+    The interrupted probe is the controller's target while it is not idle, else the planner's
+    pending target (issued, not yet started); none when the fault hit between the two.
+    """
+    controller = session.controller
+    state: ControllerState = (
+        controller.GetMyContextFromRoot(context).get_abstract_state(0).get_value()
+    )
+    target: ProbeTarget | None = state.target if state.mode != "idle" else None
+    if target is None:
+        planner = session.planner
+        target = planner.planner_state(planner.GetMyContextFromRoot(context)).target
+    if target is None or recorder.logged(target.index):
+        return
+    started = state.mode != "idle" and state.target is target
+    t = context.get_time()
+    result = ProbeResult(
+        target=target,
+        status=f"fault:{fault_kind(fault)}",
+        contact_point=state.contact if started else None,
+        displacement_mm=np.array(state.samples_d if started else ()),
+        force_n=np.array(state.samples_f if started else ()),
+        t_start=state.t_start if started else t,
+        t_end=t,
+        extra={"reason": fault, "mode": state.mode if started else "idle"},
+    )
+    recorder.log_result(result, t)
 
 
 def _finish_current_probe(simulator: Simulator, recorder: _Recorder, config: SessionConfig):
@@ -360,3 +457,58 @@ def write_outputs(session, context, out_dir: Path, records, object_name, wall, c
         )
     write_summary(out_dir / "summary.json", summary)
     return summary
+
+
+@dc.dataclass(frozen=True)
+class Reachability:
+    """How many of a phase's candidate standoff poses the IK reaches (a dry run's check)."""
+
+    phase: int
+    candidates: int
+    checked: int
+    reachable: int
+
+
+def check_reachability(
+    scenario: Scenario,
+    config: SessionConfig,
+    points_W: np.ndarray,
+    q_start: np.ndarray,
+    samples: int = 20,
+) -> list[Reachability]:
+    """Segments a camera cloud (W, m) as the session would, builds its planner and solves the
+    IK of the standoff pose (ball centre ``standoff_mm`` back along the direction, DESIGN.md 4)
+    for ``samples`` candidates of each phase drawn with the session's seed (all if
+    ``samples`` <= 0): phase 1 at E1 with GP1's predicted height, ``z-``; phase 2 at the cloud
+    points with their chosen directions. Nothing moves; ``q_start`` (rad) seeds the IK.
+    """
+    from hardprobe.perception import segment_object
+    from hardprobe.planning import TwoLayerGpPlanner
+    from hardprobe.systems.probe_ik import ProbeIk
+
+    points_W = np.asarray(points_W, dtype=float)
+    if points_W.ndim != 2 or points_W.shape[1] != 3:
+        raise ValueError(f"points_W must be an (n, 3) array, got shape {points_W.shape}")
+    cloud = segment_object(points_W, SegmentationConfig(camera_position=camera_position(scenario)))
+    planner = TwoLayerGpPlanner(cloud.points, normals=cloud.normals, **planner_options(config))
+    ik = ProbeIk(scenario, (cloud.points.min(axis=0), cloud.points.max(axis=0)))
+    e1 = planner.exploration_xy[planner.candidate_mask(1)]
+    phase1 = [
+        (np.array([x, y, z]), "z-")
+        for (x, y), z in zip(e1, planner.predict_height(e1)[0], strict=True)
+    ]
+    directions = planner.directions
+    phase2 = [(cloud.points[i], directions[i]) for i in np.flatnonzero(planner.candidate_mask(2))]
+    rng = np.random.default_rng(config.seed)
+    standoff = 1e-3 * config.protocol.standoff_mm
+    report = []
+    for phase, candidates in ((1, phase1), (2, phase2)):
+        n = len(candidates)
+        chosen = range(n) if samples <= 0 or samples >= n else rng.choice(n, samples, replace=False)
+        reachable = 0
+        for i in chosen:
+            point, direction = candidates[i]
+            u = direction_vector(direction)
+            reachable += ik.solve(point - standoff * u, u, q_start) is not None
+        report.append(Reachability(phase, n, len(chosen), reachable))
+    return report

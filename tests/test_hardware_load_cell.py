@@ -14,6 +14,12 @@ from hardprobe.hardware.faults import FaultError
 from hardprobe.hardware.force_watchdog import ForceWatchdog
 from hardprobe.hardware.load_cell import LoadCell
 
+#: Real-time tests: the fakes and the device threads run on wall-clock deadlines and share the
+#: GIL with the session's planning; under heavy CPU load they miss them (3 of 42 failed at load
+#: average 6, none at 1-2). A failure is re-run up to twice; three in a row fail the suite.
+pytestmark = pytest.mark.flaky(reruns=2)
+
+
 Q_DOWN = [0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0]
 TCP = np.array(RobotConfig().tcp)  # the ball centre the driver sets (models/stylus.sdf)
 

@@ -24,6 +24,12 @@ from hardprobe.hardware.faults import FaultError
 from hardprobe.hardware.station import make_hardware_station
 from hardprobe.probing.hardness import fit_slope
 
+#: Real-time tests: the fakes and the device threads run on wall-clock deadlines and share the
+#: GIL with the session's planning; under heavy CPU load they miss them (3 of 42 failed at load
+#: average 6, none at 1-2). A failure is re-run up to twice; three in a row fail the suite.
+pytestmark = pytest.mark.flaky(reruns=2)
+
+
 Q_DOWN = [0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0]  # tool pointing down
 TCP = np.array(RobotConfig().tcp)  # the ball centre the driver sets (models/stylus.sdf)
 GAP = 0.002  # ball bottom to block top at Q_DOWN (m)

@@ -13,6 +13,11 @@ from hardprobe.hardware.config import RobotConfig
 from hardprobe.hardware.faults import FaultError
 from hardprobe.hardware.ur_driver import UrDriver, probe_controller
 
+#: Real-time tests: the fakes and the device threads run on wall-clock deadlines and share the
+#: GIL with the session's planning; under heavy CPU load they miss them (3 of 42 failed at load
+#: average 6, none at 1-2). A failure is re-run up to twice; three in a row fail the suite.
+pytestmark = pytest.mark.flaky(reruns=2)
+
 Q0 = [0.0, -1.9, 1.9, -1.571, -1.571, 0.0]
 PERIOD = 0.008
 
