@@ -75,12 +75,27 @@ def _cmd_cell(args: argparse.Namespace) -> int:
             station.get_output_port(i).get_name() for i in range(station.num_output_ports())
         )
     )
+    from hardprobe.perception import SegmentationConfig, segment_object
+
+    t0 = time.perf_counter()
+    t_zero = segment_object(
+        finite, SegmentationConfig(camera_position=tuple(scenario.camera.position))
+    )
+    print(
+        f"  segmented object cloud T0: {len(t_zero.points)} points "
+        f"({time.perf_counter() - t0:.2f} s)"
+    )
+    if meshcat is not None:
+        from hardprobe.station.session_view import SessionView
+
+        SessionView(meshcat).show_raw_cloud(t_zero.points)
     if args.save_cloud:
         import open3d as o3d
 
-        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(above))
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(t_zero.points))
+        pcd.normals = o3d.utility.Vector3dVector(t_zero.normals)
         o3d.io.write_point_cloud(args.save_cloud, pcd)
-        print(f"  wrote {args.save_cloud}")
+        print(f"  wrote T0 with its normals to {args.save_cloud}")
     if meshcat is not None:
         from pydrake.systems.analysis import Simulator
 
@@ -459,12 +474,15 @@ def build_parser() -> argparse.ArgumentParser:
     objects = sub.add_parser("objects", help="list the object catalogue, one line each")
     objects.set_defaults(run=_cmd_objects)
     cell = sub.add_parser(
-        "cell", help="build the simulated cell, render the camera once and print a summary"
+        "cell",
+        help="build the simulated cell, render the camera once, segment T0, print a summary",
     )
     cell.add_argument("--object", default=DEFAULT_OBJECT, help="catalogue name or SDF path")
     cell.add_argument("--scenario", default=None, help="scenario YAML (default: the shipped one)")
     cell.add_argument("--meshcat", action="store_true", help="show the cell in Meshcat (localhost)")
-    cell.add_argument("--save-cloud", metavar="PATH.ply", help="write the cloud above the table")
+    cell.add_argument(
+        "--save-cloud", metavar="PATH.ply", help="write the segmented object cloud T0 (PLY)"
+    )
     cell.set_defaults(run=_cmd_cell)
     _add_run_parser(sub)
     return parser

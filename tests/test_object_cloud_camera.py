@@ -17,14 +17,16 @@ from hardprobe.station.sim_station import camera_pose
 from hardprobe.systems.object_cloud_camera import ObjectCloudCamera
 
 
-def capture(name: str, noise: bool):
+def capture(name: str, noise: bool, voxel_size: float | None = 0.002):
     """Simulates station + camera system for 30 ms; returns (scenario, the captured cloud)."""
     scenario = load_scenario(
         data=f"object: {{name: {name}}}\ncamera: {{noise: {{enabled: {str(noise).lower()}}}}}"
     )
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_station(scenario))
-    config = SegmentationConfig(camera_position=tuple(scenario.camera.position))
+    config = SegmentationConfig(
+        camera_position=tuple(scenario.camera.position), voxel_size=voxel_size
+    )
     camera = builder.AddNamedSystem("camera", ObjectCloudCamera(config))
     builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())
     builder.ExportInput(station.GetInputPort("ur5e.position"), "ur5e.position")
@@ -68,3 +70,24 @@ def test_capture_is_reproducible():
     _, first = capture("raw_steak", noise=True)
     _, second = capture("raw_steak", noise=True)
     np.testing.assert_array_equal(first.points, second.points)
+
+
+@pytest.mark.parametrize("name", sorted(CATALOGUE))
+def test_segmentation_keeps_the_visible_surface(name):
+    """At least 95 % of the rendered points on the object (inside its true box, more than 1 mm
+    above the table) survive segmentation (noise off, no voxel down-sampling)."""
+    scenario = load_scenario(
+        data=f"object: {{name: {name}}}\ncamera: {{noise: {{enabled: false}}}}"
+    )
+    station = make_station(scenario)
+    context = station.CreateDefaultContext()
+    station.GetInputPort("ur5e.position").FixValue(context, scenario.arm.initial_q)
+    rendered = station.GetOutputPort("camera.point_cloud").Eval(context).xyzs().T
+    rendered = rendered[np.all(np.isfinite(rendered), axis=1)]
+    lo, hi = true_aabb(name)
+    on_object = np.all((rendered >= lo - 1e-4) & (rendered <= hi + 1e-4), axis=1)
+    on_object &= rendered[:, 2] > 0.001
+    _, cloud = capture(name, noise=False, voxel_size=None)
+    kept = np.all((cloud.points >= lo - 1e-4) & (cloud.points <= hi + 1e-4), axis=1)
+    kept &= cloud.points[:, 2] > 0.001
+    assert kept.sum() >= 0.95 * on_object.sum()
