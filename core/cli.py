@@ -401,6 +401,23 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_planner_options(parser: argparse.ArgumentParser) -> None:
+    """The planner's options, shared by ``simulate`` and ``run``."""
+    parser.add_argument(
+        "--num1", type=_non_negative_int, default=10, help="GP1 (top surface, z-) probes (10)"
+    )
+    parser.add_argument(
+        "--num2", type=_non_negative_int, default=30, help="GP2 (any face) probes (30)"
+    )
+    parser.add_argument(
+        "--strategy",
+        choices=("paper", "random", "grid", "travel"),
+        default="paper",
+        help="how each next probe is chosen (paper)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="planner seed (0)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hardprobe",
@@ -423,19 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar=("X", "Y", "Z", "ROLL", "PITCH", "YAW"),
         help="pose of the object's frame on the table (m, rad); default: the table centre",
     )
-    simulate.add_argument(
-        "--num1", type=_non_negative_int, default=10, help="GP1 (top surface, z-) probes (10)"
-    )
-    simulate.add_argument(
-        "--num2", type=_non_negative_int, default=30, help="GP2 (any face) probes (30)"
-    )
-    simulate.add_argument(
-        "--strategy",
-        choices=("paper", "random", "grid", "travel"),
-        default="paper",
-        help="how each next probe is chosen (paper)",
-    )
-    simulate.add_argument("--seed", type=int, default=0, help="planner seed (0)")
+    _add_planner_options(simulate)
     simulate.add_argument(
         "--scenario",
         default=None,
@@ -500,19 +505,7 @@ def _add_run_parser(sub) -> None:
         "--scenario", default=None, help="cell scenario YAML with driver: hardware (required)"
     )
     run.add_argument("--object-name", default="object", help="name of the object (object)")
-    run.add_argument(
-        "--num1", type=_non_negative_int, default=10, help="GP1 (top surface, z-) probes (10)"
-    )
-    run.add_argument(
-        "--num2", type=_non_negative_int, default=30, help="GP2 (any face) probes (30)"
-    )
-    run.add_argument(
-        "--strategy",
-        choices=("paper", "random", "grid", "travel"),
-        default="paper",
-        help="how each next probe is chosen (paper)",
-    )
-    run.add_argument("--seed", type=int, default=0, help="planner seed (0)")
+    _add_planner_options(run)
     run.add_argument(
         "--out", default=None, help="session folder (default: results/<object>-<timestamp>)"
     )
