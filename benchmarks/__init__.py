@@ -1,0 +1,1 @@
+"""Benchmarks of hardprobe: the harness ``python -m benchmarks.run`` and standalone scripts."""

@@ -1,0 +1,296 @@
+"""The human-readable outputs of a run: the tables (Markdown, also printed) and the figures.
+
+Every table and figure names the machine and the command that produced it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (after selecting the headless backend)
+import numpy as np  # noqa: E402
+
+from benchmarks.summary import HEADLINE_PROBES, TARGET_NRMSE  # noqa: E402
+
+
+def _f(x, digits: int = 3) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _auc(x) -> str:
+    return "-" if x is None else _g(x, 2)
+
+
+def _ms(x) -> str:
+    return "-" if x is None else f"{1e3 * x:.2f}"
+
+
+def _pm(entry: dict | None, digits: int = 3) -> str:
+    if entry is None or entry["mean"] is None:
+        return "-"
+    std, median = entry["std"], entry.get("median")
+    text = _g(entry["mean"], digits) + ("" if std is None else f" ± {_g(std, digits)}")
+    return text + ("" if median is None else f" (med {median:.{digits}f})")
+
+
+def _g(x: float, digits: int) -> str:
+    """Fixed point, or 3 significant digits with an exponent for huge values."""
+    return f"{x:.{digits}f}" if abs(x) < 1e3 else f"{x:.2e}"
+
+
+def accuracy_table(accuracy: dict) -> list[str]:
+    """Markdown rows of the headline numbers, one row per object and strategy."""
+    a, b = HEADLINE_PROBES
+    lines = [
+        f"| object | strategy | NRMSE @{a} | NRMSE @{b} | rho @{a} | rho @{b} | "
+        f"probes to NRMSE {TARGET_NRMSE} (seeds) | AUC / random | diverged seeds |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, by_strategy in accuracy["headline"].items():
+        for s, h in by_strategy.items():
+            reach = h["probes_to_target"]
+            reach_text = (
+                f"{reach if reach is not None else 'not reached'} "
+                f"({h['seeds_reaching_target']}/{len(accuracy['seeds'])})"
+            )
+            lines.append(
+                f"| {name} | {s} | {_pm(h[f'nrmse_at_{a}'])} | {_pm(h[f'nrmse_at_{b}'])} | "
+                f"{_pm(h[f'spearman_at_{a}'], 2)} | {_pm(h[f'spearman_at_{b}'], 2)} | "
+                f"{reach_text} | {_auc(h['auc_vs_random'])} | {h['seeds_diverged']} |"
+            )
+    return lines
+
+
+def geometry_table(geometry: dict) -> list[str]:
+    """Markdown rows of the geometry errors (mm), mean over seeds."""
+
+    def mm(x) -> str:
+        return "-" if x is None else f"{1e3 * x:.2f}"
+
+    lines = [
+        "| object | strategy | top: raw cloud | top: GP1 before probes | top: GP1 after phase 1 "
+        "| top: refined cloud | lateral: raw | lateral: refined | probed lateral pts: raw -> "
+        "refined (count) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, g in geometry["objects"].items():
+        raw = g["raw"]
+        for s, e in g.items():
+            if s == "raw":
+                continue
+            probed = (
+                "-"
+                if e["probed_lateral_rmse_m"] is None
+                else f"{mm(e['probed_lateral_raw_rmse_m'])} -> {mm(e['probed_lateral_rmse_m'])} "
+                f"({e['probed_lateral_points']:.1f})"
+            )
+            lines.append(
+                f"| {name} | {s} | {mm(raw['top_height_rmse_m'])} | "
+                f"{mm(raw['gp1_before_probes_height_rmse_m'])} | "
+                f"{mm(e['gp1_after_phase1_height_rmse_m'])} | "
+                f"{mm(e['refined_top_height_rmse_m'])} | {mm(raw['lateral_rmse_m'])} | "
+                f"{mm(e['refined_lateral_rmse_m'])} | {probed} |"
+            )
+    return lines
+
+
+def speed_lines(speed: dict) -> list[str]:
+    """Markdown of the session's speed, the planner step times and the robot-time estimate."""
+    lines = []
+    session = speed.get("session")
+    if session is None:
+        lines.append(f"No session folder given ({speed['note']}).")
+    else:
+        ph = session["phase_mean_s"]
+        lines += [
+            f"Session `{session['folder']}`: {session['object']}, strategy "
+            f"{session['strategy']}, seed {session['seed']}, {session['probes']} probes "
+            f"({session['statuses']}), cloud {session['cloud_points']} points.",
+            "",
+            "| wall s | robot s | real-time factor | wall s/probe | robot s/probe | "
+            "travel | tare | approach | press | retract |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+            f"| {session['wall_time_s']:.0f} | {session['robot_time_s']:.1f} | "
+            f"{_f(session['real_time_factor'], 3)} | {session['wall_per_probe_s']:.1f} | "
+            f"{session['robot_per_probe_s']:.2f} | {ph['travel']:.2f} | {ph['tare']:.2f} | "
+            f"{ph['approach']:.2f} | {ph['press']:.2f} | {ph['retract']:.2f} |",
+            "",
+            "Phase columns: mean robot time per probe (s).",
+        ]
+    lines += [
+        "",
+        "Planner step (`add_measurement` + `next_target`, timed directly in the accuracy "
+        "runs, median over all steps of all seeds; the p95 in brackets):",
+        "",
+        "| object | cloud points | " + " | ".join(speed["strategies"]) + " |",
+        "|---|---|" + "---|" * len(speed["strategies"]),
+    ]
+    for name, row in speed["planner_step"].items():
+        cells = [
+            f"{_ms(row[s]['median_s'])} ms ({_ms(row[s]['p95_s'])})" for s in speed["strategies"]
+        ]
+        lines.append(f"| {name} | {row['cloud_points']} | " + " | ".join(cells) + " |")
+    estimate = speed.get("robot_time_estimate")
+    if estimate:
+        fit = estimate["model"]
+        change = fit["direction_change_s"]
+        lines += [
+            "",
+            "Estimated robot time per strategy (a model fitted on the session, not simulated: "
+            f"travel = {fit['intercept_s']:.2f} s + {fit['per_metre_s']:.1f} s/m x distance"
+            + ("" if change is None else f" + {change:.2f} s x direction change")
+            + f", rms residual {fit['residual_rms_s']:.2f} s over {fit['legs']} legs; "
+            f"other phases {fit['other_phases_per_probe_s']:.2f} s per probe), "
+            "with the final NRMSE it achieved (means over seeds):",
+            "",
+            "| object | strategy | est. robot time s | final NRMSE |",
+            "|---|---|---|---|",
+        ]
+        for name, by_strategy in estimate["objects"].items():
+            for s, e in by_strategy.items():
+                lines.append(f"| {name} | {s} | {e['robot_time_s']:.0f} | {_f(e['final_nrmse'])} |")
+    return lines
+
+
+def raw_vs_cooked_lines(rvc: dict) -> list[str]:
+    """Markdown of the raw-vs-cooked reports and the evaluation sets' ideal ratio."""
+    lines = []
+    if rvc["reports"]:
+        lines += [
+            "| report | seed | measured cooked/raw | interval | ideal at same targets | "
+            "difference |",
+            "|---|---|---|---|---|---|",
+        ]
+        for r in rvc["reports"]:
+            low, high = r["measured_interval"]
+            lines.append(
+                f"| {r['folder']} | {r['seed']} | {r['measured_ratio']:.3f} | "
+                f"{low:.3f}-{high:.3f} | {r['ideal_ratio']:.3f} | "
+                f"{100 * r['relative_difference']:+.1f} % |"
+            )
+    else:
+        lines.append(f"Skipped: {rvc['note']}")
+    if rvc.get("evaluation_set_ratio") is not None:
+        lines += [
+            "",
+            "Ideal-probe median hardness over the evaluation sets: cooked/raw = "
+            f"{rvc['evaluation_set_ratio']:.3f}.",
+        ]
+    return lines
+
+
+def markdown(
+    run: dict, accuracy: dict, geometry: dict, speed: dict, rvc: dict, figures: Path
+) -> str:
+    """The whole BENCHMARKS.md; ``figures`` is the results folder relative to it."""
+    settings = accuracy["settings"]
+    lines = [
+        "# Benchmarks",
+        "",
+        "Generated by `python -m benchmarks.run`; do not edit by hand.",
+        "",
+        f"- machine: {run['machine']}",
+        f"- command: `{run['command']}`",
+        *(
+            [f"- report rewritten (sections 3, 4 re-read) by: `{run['report_command']}`"]
+            if run.get("report_command")
+            else []
+        ),
+        f"- date (UTC): {run['date']}; wall time of the run: {run['wall_time_s']:.0f} s",
+        f"- objects: {', '.join(accuracy['objects'])}; strategies: "
+        f"{', '.join(accuracy['strategies'])}",
+        f"- seeds: {accuracy['seeds']} (each seed sets the camera noise of T0 and the planner)",
+        f"- probes: num1 = {settings['num1']} (GP1, z-) + num2 = {settings['num2']} (GP2); "
+        f"evaluation-set spacing {1e3 * settings['spacing']:.1f} mm",
+        "",
+        "## 1. Hardness-map accuracy per probe",
+        "",
+        "The arm is **not** simulated here: the planner runs on the object's real segmented "
+        "camera cloud (the default scenario's noisy depth frame) and each of its targets is "
+        "answered by the ideal probe (`station/ideal_probe.py`: continuous plant, no noise) "
+        "at the planner's target and direction, contact point included. Ground truth is the "
+        "ideal probe at a set of points sampled on the model's true surface (top faces and "
+        "camera-facing sides, outer edges excluded; not the planner's candidates): "
+        + ", ".join(f"{k} {v} points" for k, v in accuracy["evaluation_points"].items())
+        + ". NRMSE = RMSE of the predicted (lognormal mean) vs true hardness over the range "
+        "of the true hardness; rho = Spearman rank correlation. Mean ± std over seeds; "
+        "AUC = area under the mean NRMSE curve relative to `random`.",
+        "",
+        *accuracy_table(accuracy),
+        "",
+    ]
+    for name in accuracy["objects"]:
+        lines += [f"![{name}]({(figures / f'accuracy_{name}.png').as_posix()})", ""]
+    lines += [
+        "## 2. Geometry",
+        "",
+        "RMSE (mm) against the model's true surface, mean over seeds. Top: height error at "
+        "the points' x-y (raw cloud: its top-surface points; GP1: its mean at the evaluation "
+        "set's top points; refined: the refined cloud's top rows, unprobed ones at GP1's "
+        "mean). Lateral: point-to-surface distance of the non-top rows (all, and the probed "
+        "ones before and after refinement). The surface distance is the Drake signed "
+        "distance to the union of the model's geometries (it underestimates depth just "
+        "inside internal seams).",
+        "",
+        *geometry_table(geometry),
+        "",
+        "## 3. Speed of the whole loop",
+        "",
+        *speed_lines(speed),
+        "",
+        "## 4. Raw vs cooked",
+        "",
+        *raw_vs_cooked_lines(rvc),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def plot_accuracy(accuracy: dict, name: str, path: Path, run: dict) -> None:
+    """NRMSE and rho vs probes for one object, mean ± std bands over seeds."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for s in accuracy["strategies"]:
+        c = accuracy["curves"][name][s]
+        k = np.arange(1, len(c["nrmse_mean"]) + 1)
+        for ax, key in zip(axes, ("nrmse", "spearman"), strict=True):
+            mean = np.array(c[f"{key}_mean"], dtype=float)
+            std = np.array(c[f"{key}_std"], dtype=float)
+            (line,) = ax.plot(k, mean, label=s)
+            ax.fill_between(k, mean - std, mean + std, color=line.get_color(), alpha=0.15)
+    axes[0].axhline(TARGET_NRMSE, color="0.5", lw=0.8, ls="--")
+    peaks = [
+        np.nanmax(np.array(accuracy["curves"][name][s]["nrmse_mean"], dtype=float))
+        for s in accuracy["strategies"]
+    ]
+    if np.nanmax(peaks) > 5.0:  # a diverged seed: a linear axis would hide the others
+        axes[0].set_yscale("log")
+    axes[0].set_ylabel("NRMSE (RMSE / range of true hardness)")
+    axes[1].set_ylabel("Spearman rho, predicted vs true")
+    num1 = accuracy["settings"]["num1"]
+    for ax in axes:
+        ax.set_xlabel("probes")
+        ax.axvline(num1 + 0.5, color="0.7", lw=0.8)
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    seeds = accuracy["seeds"]
+    fig.suptitle(
+        f"{name}: ideal-probe oracle on the camera cloud, seeds {seeds[0]}..{seeds[-1]} "
+        f"({len(seeds)}), mean ± std; phase 2 after the grey line",
+        fontsize=10,
+    )
+    fig.text(
+        0.01,
+        0.005,
+        f"machine: {run['machine']}\ncommand: {run['command']}",
+        fontsize=6,
+        color="0.4",
+        ha="left",
+        va="bottom",
+        wrap=True,
+    )
+    fig.tight_layout(rect=(0, 0.06, 1, 0.95))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,132 @@
+"""Aggregates of the job records: error curves over seeds and the headline numbers.
+
+Headline numbers per object and strategy (curves are the mean over seeds, ignoring NaN):
+
+- NRMSE and Spearman's rho after 20 and 40 probes (mean and sample std over seeds);
+- probes to reach an NRMSE of ``TARGET_NRMSE``: the first probe count at which the mean
+  curve is at or below it (None: not within the budget), and how many seeds' own curves get
+  there;
+- area under the mean NRMSE curve (trapezoids over probes 1..N) relative to ``random``'s;
+- how many seeds' maps diverged (NRMSE above ``DIVERGED_NRMSE`` after some probe: the
+  planner's lognormal-mean map blows up where GP2's std is large), and the median NRMSE
+  over seeds, which such a seed does not dominate.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+#: NRMSE the "probes to reach" headline counts to.
+TARGET_NRMSE = 0.15
+#: Probe counts the headline reports the error at.
+HEADLINE_PROBES = (20, 40)
+#: A seed's map counts as diverged when its NRMSE exceeds this after some probe.
+DIVERGED_NRMSE = 10.0
+
+
+def _stack(curves: list[list[float]]) -> np.ndarray:
+    length = max(len(c) for c in curves)
+    out = np.full((len(curves), length), np.nan)
+    for i, c in enumerate(curves):
+        out[i, : len(c)] = c
+    return out
+
+
+def _nan_stats(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(a, axis=0)
+        std = np.nanstd(a, axis=0, ddof=1) if a.shape[0] > 1 else np.zeros(a.shape[1])
+    return mean, std
+
+
+def _num(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def first_at_or_below(curve: np.ndarray, level: float) -> int | None:
+    """Probe count (1-based) where ``curve`` first is <= level, None if never."""
+    hits = np.flatnonzero(np.asarray(curve) <= level)
+    return int(hits[0] + 1) if hits.size else None
+
+
+def curves(records: list[dict], object_name: str, strategy: str) -> dict:
+    """Mean and std over seeds of the NRMSE and Spearman curves (index k = after k+1 probes)."""
+    rows = [r["strategies"][strategy] for r in records if r["object"] == object_name]
+    nrmse, rho = _stack([r["nrmse"] for r in rows]), _stack([r["spearman"] for r in rows])
+    n_mean, n_std = _nan_stats(nrmse)
+    r_mean, r_std = _nan_stats(rho)
+    return {
+        "seeds": [r["seed"] for r in records if r["object"] == object_name],
+        "nrmse_mean": n_mean.tolist(),
+        "nrmse_std": n_std.tolist(),
+        "spearman_mean": r_mean.tolist(),
+        "spearman_std": r_std.tolist(),
+        "per_seed_nrmse": nrmse.tolist(),
+    }
+
+
+def headline(records: list[dict], object_name: str, strategies: list[str]) -> dict:
+    """The headline numbers of one object for every strategy (see the module docstring)."""
+    out: dict = {}
+    auc = {}
+    for s in strategies:
+        c = curves(records, object_name, s)
+        n_mean = np.array(c["nrmse_mean"])
+        per_seed = np.array(c["per_seed_nrmse"])
+        entry: dict = {}
+        for k in HEADLINE_PROBES:
+            if k <= n_mean.size:
+                rows = [
+                    r["strategies"][s]
+                    for r in records
+                    if r["object"] == object_name and len(r["strategies"][s]["nrmse"]) >= k
+                ]
+                e = np.array([r["nrmse"][k - 1] for r in rows], float)
+                rho = np.array([r["spearman"][k - 1] for r in rows], float)
+                m_e, s_e = _nan_stats(e[:, None])
+                m_r, s_r = _nan_stats(rho[:, None])
+                finite = e[np.isfinite(e)]
+                entry[f"nrmse_at_{k}"] = {
+                    "mean": _num(m_e[0]),
+                    "std": _num(s_e[0]),
+                    "median": _num(float(np.median(finite))) if finite.size else None,
+                }
+                entry[f"spearman_at_{k}"] = {"mean": _num(m_r[0]), "std": _num(s_r[0])}
+            else:
+                entry[f"nrmse_at_{k}"] = entry[f"spearman_at_{k}"] = None
+        entry["probes_to_target"] = first_at_or_below(n_mean, TARGET_NRMSE)
+        entry["seeds_reaching_target"] = int(
+            sum(first_at_or_below(row, TARGET_NRMSE) is not None for row in per_seed)
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            worst = np.nanmax(per_seed, axis=1)
+        entry["seeds_diverged"] = int(np.count_nonzero(worst > DIVERGED_NRMSE))
+        finite = n_mean[np.isfinite(n_mean)]
+        auc[s] = float(np.trapezoid(finite)) if finite.size > 1 else math.nan
+        entry["probes"] = int(n_mean.size)
+        out[s] = entry
+    for s in strategies:
+        ref = auc.get("random", math.nan)
+        out[s]["auc_vs_random"] = _num(auc[s] / ref) if ref and math.isfinite(ref) else None
+    return out
+
+
+def geometry_summary(records: list[dict], object_name: str, strategies: list[str]) -> dict:
+    """Mean over seeds of each geometry error (m): the raw cloud's and each strategy's."""
+    rows = [r for r in records if r["object"] == object_name]
+
+    def mean(values: list) -> float | None:
+        v = [x for x in values if x is not None]
+        return float(np.mean(v)) if v else None
+
+    raw_keys = rows[0]["raw_geometry"].keys()
+    out = {"raw": {k: mean([r["raw_geometry"][k] for r in rows]) for k in raw_keys}}
+    for s in strategies:
+        keys = rows[0]["strategies"][s]["geometry"].keys()
+        out[s] = {k: mean([r["strategies"][s]["geometry"][k] for r in rows]) for k in keys}
+    return out
