@@ -28,12 +28,11 @@ from scipy.stats import spearmanr
 
 from benchmarks.clouds import capture_cloud, scenario_yaml
 from benchmarks.truth import EvaluationSet, ObjectGeometry
-from hardprobe.frames import BALL_RADIUS
 from hardprobe.planning import STRATEGIES, TwoLayerGpPlanner
 from hardprobe.probing.records import ProbeResult
 from hardprobe.station import load_scenario
 from hardprobe.station.ideal_probe import IdealProbe
-from hardprobe.station.session import SessionConfig
+from hardprobe.station.session import SessionConfig, planner_options
 
 
 @dc.dataclass(frozen=True)
@@ -50,11 +49,7 @@ class Job:
 
 def session_direction_options() -> dict:
     """The direction options a default session gives its planner (station/session.py)."""
-    config = SessionConfig()
-    return {
-        "table_clearance": config.lateral_min_height - BALL_RADIUS,
-        "facet_tolerance": config.facet_tolerance,
-    }
+    return dict(planner_options(SessionConfig())["direction_options"])
 
 
 def planner_for(base: TwoLayerGpPlanner, strategy: str) -> TwoLayerGpPlanner:
