@@ -158,3 +158,32 @@ def test_phase_two_heights_reach_gp1(kernel):
     tops = np.array([m.contact_point for m in tops if m.target.direction == "z-"])
     assert len(tops) >= 3
     np.testing.assert_allclose(planner.predict_height(tops[:, :2])[0], tops[:, 2], atol=6e-4)
+
+
+def test_candidates_keep_the_edge_inset_from_every_edge_of_their_face(kernel):
+    """E1 and every phase-2 target keep EDGE_INSET (less the cloud's noise) from the edges of
+    the face they press: z- from the footprint's rim, lateral ones from the top, the table and
+    the vertical corners. Mid-face lateral candidates remain."""
+    from hardprobe.planning.planner import EDGE_INSET
+
+    steak = SyntheticSteak(dome=0.0)
+    cloud = steak.sample(3000, noise=2e-4, side_fraction=0.5, seed=4)
+    planner = TwoLayerGpPlanner(cloud, num1=1, num2=1, **OPTIONS)
+    half = np.array([steak.length, steak.width]) / 2
+    slack = 1.5e-3  # the cloud's noise and the alpha-shape outline's sag between points
+    e1_margin = np.min(half - np.abs(planner.exploration_xy), axis=1)
+    assert e1_margin.min() >= EDGE_INSET - slack
+    ok = planner.candidate_mask(2)
+    dirs = planner.directions
+    top = ok & (dirs == "z-")
+    assert np.min(half - np.abs(cloud[top, :2]), axis=1).min() >= EDGE_INSET - slack
+    lateral = ok & (dirs != "z-")
+    assert np.count_nonzero(lateral) >= 20
+    p = cloud[lateral]
+    assert p[:, 2].max() <= steak.height - EDGE_INSET + slack
+    assert p[:, 2].min() >= EDGE_INSET - slack
+    across = np.where(np.isin(dirs[lateral], ["x+", "x-"]), 1, 0)  # the along-face axis
+    along = np.abs(p[np.arange(len(p)), across])
+    assert (half[across] - along).min() >= EDGE_INSET - slack
+    without = TwoLayerGpPlanner(cloud, num1=1, num2=1, edge_inset=0.0, **OPTIONS)
+    assert np.count_nonzero(without.candidate_mask(2) & (without.directions != "z-")) > len(p)

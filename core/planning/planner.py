@@ -10,12 +10,17 @@ coordinate in the refined cloud, adds a ``z-`` probe's height to GP1, and adds
 
 Decisions beyond the paper (each documented where it is implemented):
 
+- Every target keeps ``EDGE_INSET`` (ball radius + press depth, 6.5 mm) from the edges of the
+  face it presses, in E1 and in phase 2 (:func:`_keep_off_the_edges`): a press nearer a free
+  edge measures the edge. The paper's exploration space runs to the outline.
 - GP1 is trained on the raw cloud's top surface (:mod:`hardprobe.planning.surface`), not
   all of T0, and probes carry their own, small noise (:mod:`hardprobe.planning.layers`).
 - Hardness is modelled as ln k, so predictions stay positive; :meth:`predict_hardness`
-  returns the lognormal mean exp(mu + s^2/2) and std mean * sqrt(exp(s^2) - 1) (N/mm),
+  returns the lognormal median exp(mu) and std exp(mu + s^2/2) sqrt(exp(s^2) - 1) (N/mm),
   where (mu, s) is GP2's predictive distribution of ln k including its white noise
-  (the spread of a new probe's reading there).
+  (the spread of a new probe's reading there). The median, not the mean exp(mu + s^2/2), is
+  the point estimate: away from the probes s is the prior's, and the mean there was 10-1000x
+  the largest hardness probed (the benchmark's ``travel`` runs).
 - Phase-2 heights reach GP1 lazily: they are absorbed on the next :meth:`predict_height`
   or :meth:`hardness_map` call, which keeps a phase-2 step linear in the cloud size
   (nothing in phase 2 reads GP1).
@@ -40,6 +45,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 from sklearn.gaussian_process.kernels import Kernel
 
 from hardprobe.frames import BALL_RADIUS, DIRECTION_NAMES, direction_vector
@@ -49,6 +55,7 @@ from hardprobe.perception import (
     distance_to_outline,
     exploration_space,
     object_outline,
+    points_in_outline,
 )
 from hardprobe.planning.gp_engine import IncrementalGp
 from hardprobe.planning.gp_reference import SklearnGp
@@ -57,10 +64,15 @@ from hardprobe.planning.layers import HardnessLayer, HeightLayer
 from hardprobe.planning.scaling import InputScaler
 from hardprobe.planning.strategies import STRATEGIES, TravelModel, pick
 from hardprobe.planning.surface import top_surface_mask
+from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.probing.records import ProbeResult, ProbeTarget
 
 #: GP backends: the fast exact engine and the plain scikit-learn reference.
 ENGINES = {"fast": IncrementalGp, "sklearn": SklearnGp}
+
+#: Distance (m) a probe target keeps from the edges of its face: the ball's radius plus the
+#: press depth, from which the ideal probe on the steaks reads the full hardness (6 mm in).
+EDGE_INSET = BALL_RADIUS + 1e-3 * ProbeProtocol().press_depth_mm
 
 #: Fewest top-surface points GP1 is willing to start from.
 MIN_TOP_POINTS = 3
@@ -76,15 +88,43 @@ class Measurement:
     used: bool
 
 
-def _keep_z_minus_off_the_edge(
-    cloud: np.ndarray, directions: Sequence[str | None], inset: float
+def _keep_off_the_edges(
+    cloud: np.ndarray, directions: Sequence[str | None], inset: float, table_z: float
 ) -> list[str | None]:
-    """Phase-2 ``z-`` only where the ball lands ``inset`` inside the outline, as E1: a ball
-    centred on the rim straddles it and slides off (the default run's rim probes read 0 to
-    0.01 N/mm, some negative, against 0.07 N/mm inside). Rim points become unprobeable."""
+    """Phase-2 directions only where the pressed ball stays ``inset`` from every edge of the
+    face it presses, as E1 for ``z-``; other points become unprobeable.
+
+    - ``z-``: the target is ``inset`` inside the outline.
+    - lateral: the target is ``inset`` below the top (the highest cloud point within
+      ``inset`` of it in x-y) and above the table, and the face goes on ``inset`` to both
+      sides (the points ``inset`` into the object and ``inset`` along the face either way are
+      inside the outline).
+
+    Near a free edge the material under the ball has less depth (in the hydroelastic model,
+    a smaller pressure field), so the press there measures the edge, not the material: with
+    the ideal probe on the raw steak, 0.032 N/mm 2.5 mm from a side face against 0.066 N/mm
+    from 6 mm in. A ball on the rim also slides off (rim probes read 0 to 0.01 N/mm).
+    """
     outline = object_outline(cloud)
     near_rim = distance_to_outline(cloud[:, :2], outline) < inset
-    return [None if d == "z-" and rim else d for d, rim in zip(directions, near_rim, strict=True)]
+    lateral = np.array([d is not None and d != "z-" for d in directions], dtype=bool)
+    keep = np.ones(len(directions), dtype=bool)
+    if np.any(lateral):
+        idx = np.flatnonzero(lateral)
+        p = cloud[idx]
+        tree = cKDTree(cloud[:, :2])
+        top = np.array([cloud[nb, 2].max() for nb in tree.query_ball_point(p[:, :2], inset)])
+        d_xy = np.array([direction_vector(directions[i])[:2] for i in idx])
+        along = np.column_stack([-d_xy[:, 1], d_xy[:, 0]])
+        inward = p[:, :2] + inset * d_xy
+        sides = points_in_outline(inward + inset * along, outline) & points_in_outline(
+            inward - inset * along, outline
+        )
+        keep[idx] = (p[:, 2] <= top - inset) & (p[:, 2] >= table_z + inset) & sides
+    return [
+        None if d is None or (d == "z-" and rim) or not ok else d
+        for d, rim, ok in zip(directions, near_rim, keep, strict=True)
+    ]
 
 
 def surface_point(result: ProbeResult) -> np.ndarray | None:
@@ -100,10 +140,9 @@ def surface_point(result: ProbeResult) -> np.ndarray | None:
     return result.contact_point - 1e-3 * float(depth) * direction_vector(result.target.direction)
 
 
-def lognormal_moments(mu: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and std of exp(X) for X ~ N(mu, s^2)."""
-    mean = np.exp(mu + 0.5 * s**2)
-    return mean, mean * np.sqrt(np.expm1(s**2))
+def lognormal_median_std(mu: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Median and std of exp(X) for X ~ N(mu, s^2)."""
+    return np.exp(mu), np.exp(mu + 0.5 * s**2) * np.sqrt(np.expm1(s**2))
 
 
 def _validated_cloud(cloud: np.ndarray) -> np.ndarray:
@@ -144,8 +183,8 @@ class TwoLayerGpPlanner:
         seed: seeds GP1's kernel subsample, GP2's optimiser and ``random``.
         normals: (n, 3) outward normals of the cloud, or None to estimate them.
         spacing: grid step of E1 (m).
-        edge_inset: E1 keeps this far inside the outline (m), so a ``z-`` probe does not
-            land on the edge.
+        edge_inset: E1 and the phase-2 candidates keep this far from the edges of the face
+            they press (m), so a probe measures the material, not the edge.
         exploration_xy: (m, 2) E1 to use instead of :func:`exploration_space`'s.
         directions: one direction (or None) per cloud point instead of
             :func:`choose_directions`'s.
@@ -172,7 +211,7 @@ class TwoLayerGpPlanner:
         *,
         normals: np.ndarray | None = None,
         spacing: float = 0.005,
-        edge_inset: float = BALL_RADIUS,
+        edge_inset: float = EDGE_INSET,
         exploration_xy: np.ndarray | None = None,
         directions: Sequence[str | None] | None = None,
         direction_options: Mapping | None = None,
@@ -253,7 +292,8 @@ class TwoLayerGpPlanner:
         self._ok1 = np.array([d == "z-" for d in dirs1], dtype=bool)
         if directions is None:
             directions = choose_directions(self._cloud, self._cloud, normals, **options)
-            directions = _keep_z_minus_off_the_edge(self._cloud, directions, edge_inset)
+            table_z = float(options.get("table_z", 0.0))
+            directions = _keep_off_the_edges(self._cloud, directions, edge_inset, table_z)
         self._dirs2 = _validated_directions(directions, n)
         self._ok2 = self._first & np.array([d is not None for d in self._dirs2], dtype=bool)
         if not (np.any(self._ok1) and num1) and not (np.any(self._ok2) and num2):
@@ -460,12 +500,12 @@ class TwoLayerGpPlanner:
         self._gp2.add(contact, hardness)
 
     def predict_hardness(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Lognormal mean and std of hardness (N/mm) at (m, 3) points p_W (m)."""
+        """Lognormal median and std of hardness (N/mm) at (m, 3) points p_W (m)."""
         p = np.asarray(points, dtype=float)
         if p.ndim != 2 or p.shape[1] != 3 or not np.all(np.isfinite(p)):
             raise ValueError(f"points must be a finite (m, 3) array, got shape {p.shape}")
         mu, s = self._gp2.predict(p)
-        return lognormal_moments(mu, s)
+        return lognormal_median_std(mu, s)
 
     def predict_height(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """GP1's top-surface height mean and predictive std (m) at (m, 2) points xy (m)."""
