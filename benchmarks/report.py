@@ -215,7 +215,7 @@ def markdown(
         "ideal probe at a set of points sampled on the model's true surface (top faces and "
         "camera-facing sides, outer edges excluded; not the planner's candidates): "
         + ", ".join(f"{k} {v} points" for k, v in accuracy["evaluation_points"].items())
-        + ". NRMSE = RMSE of the predicted (lognormal mean) vs true hardness over the range "
+        + ". NRMSE = RMSE of the predicted (lognormal median) vs true hardness over the range "
         "of the true hardness; rho = Spearman rank correlation. Mean ± std over seeds; "
         "AUC = area under the mean NRMSE curve relative to `random`.",
         "",

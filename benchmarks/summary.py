@@ -8,8 +8,8 @@ Headline numbers per object and strategy (curves are the mean over seeds, ignori
   there;
 - area under the mean NRMSE curve (trapezoids over probes 1..N) relative to ``random``'s;
 - how many seeds' maps diverged (NRMSE above ``DIVERGED_NRMSE`` after some probe: the
-  planner's lognormal-mean map blows up where GP2's std is large), and the median NRMSE
-  over seeds, which such a seed does not dominate.
+  planner's map once used the lognormal mean, which blew up where GP2's std is large), and
+  the median NRMSE over seeds, which such a seed does not dominate.
 """
 
 from __future__ import annotations

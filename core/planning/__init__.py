@@ -3,7 +3,7 @@
 from hardprobe.planning.gp_engine import IncrementalGp
 from hardprobe.planning.gp_reference import SklearnGp
 from hardprobe.planning.hardness_map import HardnessMap
-from hardprobe.planning.planner import Measurement, TwoLayerGpPlanner, lognormal_moments
+from hardprobe.planning.planner import Measurement, TwoLayerGpPlanner, lognormal_median_std
 from hardprobe.planning.strategies import STRATEGIES, TravelModel
 
 __all__ = [
@@ -14,5 +14,5 @@ __all__ = [
     "SklearnGp",
     "TravelModel",
     "TwoLayerGpPlanner",
-    "lognormal_moments",
+    "lognormal_median_std",
 ]

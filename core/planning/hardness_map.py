@@ -18,9 +18,9 @@ class HardnessMap:
         points: (N, 3) the refined cloud (m): the raw cloud with probed coordinates
             replaced and, unless disabled, unprobed top-surface heights taken from GP1,
             followed by the phase-1 contact points (GP1 extends the raw cloud).
-        hardness: (N,) predicted hardness at ``points`` (N/mm): the lognormal mean
-            exp(mu + s^2 / 2) of GP2's log-hardness; NaN before any hardness is known.
-        hardness_std: (N,) its lognormal std (N/mm); NaN likewise.
+        hardness: (N,) predicted hardness at ``points`` (N/mm): the lognormal median
+            exp(mu) of GP2's log-hardness; NaN before any hardness is known.
+        hardness_std: (N,) the lognormal std (N/mm); NaN likewise.
         explored: (N,) True where the point was touched by a probe.
     """
 

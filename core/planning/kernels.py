@@ -25,6 +25,7 @@ def initial_kernel(
     length_scale_bounds: tuple[float, float] = (0.01, 10.0),
     noise_level: float = 0.5,
     noise_bounds: tuple[float, float] = (1e-6, 1.0),
+    signal_bounds: tuple[float, float] = (1e-3, 1e3),
 ) -> Kernel:
     """Unfitted ``C * RBF + White`` kernel in scaled units, the optimiser's starting point.
 
@@ -32,9 +33,9 @@ def initial_kernel(
     a small initial noise the optimiser often slides into the flat all-noise optimum
     (seen on the synthetic steak's top with 300-point subsamples).
     """
-    return ConstantKernel(0.5, (1e-3, 1e3)) * RBF(length_scale, length_scale_bounds) + WhiteKernel(
-        noise_level, noise_bounds
-    )
+    return ConstantKernel(0.5, signal_bounds) * RBF(
+        length_scale, length_scale_bounds
+    ) + WhiteKernel(noise_level, noise_bounds)
 
 
 def learn_kernel(

@@ -128,8 +128,16 @@ def default_hardness_kernel() -> Kernel:
 
 
 def hardness_kernel_init() -> Kernel:
-    """Starting point and bounds of GP2's hyperparameter search (scaled units)."""
-    return initial_kernel(length_scale_bounds=(0.05, 5.0), noise_bounds=(1e-4, 1.0))
+    """Starting point and bounds of GP2's hyperparameter search (scaled units).
+
+    The signal variance is at most 4 (a prior std of two spreads of the probes' ln k): two
+    clusters of probes a factor 100 apart were otherwise fitted by the bound of 1000 with a long
+    length scale, and the lognormal mean away from the probes reached 1e21 N/mm (cosmetic bag,
+    ``travel``, seed 3 of the benchmark).
+    """
+    return initial_kernel(
+        length_scale_bounds=(0.05, 5.0), noise_bounds=(1e-4, 1.0), signal_bounds=(1e-3, 4.0)
+    )
 
 
 class HardnessLayer:
