@@ -54,3 +54,19 @@ def test_gp1_height_beats_the_raw_cloud_noise_and_improves_with_probes():
     # Where it was probed GP1 is held to the probe (within 3 probe-noise std, 0.2 mm each).
     probed = np.array([m.contact_point for m in planner.measurements if m.target.phase == 1])
     np.testing.assert_allclose(planner.predict_height(probed[:, :2])[0], probed[:, 2], atol=6e-4)
+
+
+def test_two_clusters_of_probes_a_factor_100_apart_keep_the_map_within_their_range():
+    """Three probes at 1.78 N/mm among five at 0.0174 (the cosmetic bag's hard insert and soft
+    fabric), close together as ``travel`` places them: the map (the lognormal median) stays
+    within the probed range. The lognormal mean reached 3x the largest probe here, and 1e21 N/mm
+    in the benchmark where GP2's signal variance could reach 1000."""
+    steak = SyntheticSteak()
+    cloud = steak.sample(800, noise=NOISE, seed=6)
+    planner = TwoLayerGpPlanner(cloud, num1=8, num2=0, strategy="travel", **OPTIONS)
+    while (target := planner.next_target()) is not None:
+        hard = 1 <= len(planner.measurements) <= 3
+        planner.add_measurement(target, target.point, 1.78 if hard else 0.0174)
+    predicted, std = planner.predict_hardness(cloud)
+    assert np.all(np.isfinite(std))
+    assert predicted.min() > 0.0174 / 1.25 and predicted.max() < 1.25 * 1.78
