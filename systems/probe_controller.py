@@ -14,8 +14,10 @@ starts and kept in the state for that probe; without it, the constructor's ``obs
 Protocol (DESIGN.md 4, :class:`hardprobe.probing.protocol.ProbeProtocol`): a new target (an
 ``index`` different from the last handled one) is solved by IK for the standoff pose (ball
 centre ``standoff_mm`` back from the target, stylus axis along the direction); the probe line
-up to the travel limit plus the press depth is checked by differential IK; a target that
-fails either ends ``unreachable`` at once, without moving. Otherwise: travel in joint space
+up to the travel limit plus the press depth is tracked by differential IK, and it ends where the
+arm would first collide (the ball nears the table): a line too short to reach the target and
+press ends ``unreachable`` at once, without moving, and a shorter one shortens the approach's
+travel limit for that probe. Otherwise: travel in joint space
 (rest-to-rest, synchronised trapezoids within the joint speed and acceleration of the
 protocol, through safe-height waypoints when the move is long); tare the force at the
 standoff; approach along the line (fast, then ``approach_speed_mm_s`` over the last
@@ -196,6 +198,7 @@ class ControllerState:
     ending: str = ""
     result: ProbeResult | None = None
     obstacle: tuple | None = None
+    approach_limit: float = 0.0
 
     def __deepcopy__(self, memo) -> ControllerState:
         """Shared, not copied: the controller never changes a state (or its arrays) in place,
@@ -374,28 +377,44 @@ class ProbeController(LeafSystem):
         if q_goal is None:
             return self._unreachable(fresh, t, "no IK solution at the standoff")
         R_WB = ik.ball_pose(q_goal).rotation()
-        if not self._line_ok(ik, q_goal, p_WS0, u, R_WB):
+        reach = self._line_reach(ik, q_goal, p_WS0, u, R_WB)
+        press = 1e-3 * p.press_depth_mm
+        if reach < 1e-3 * p.standoff_mm - BALL_RADIUS + press:
             return self._unreachable(fresh, t, "the probe line leaves the workspace")
         travel = self._plan_travel(ik, q_meas, q_goal, p_WS0, u)
         if travel is None:
             return self._unreachable(fresh, t, "no collision-free travel to the standoff")
-        return dc.replace(fresh, mode="travel", travel=travel, p_WS0=p_WS0, R_WB=R_WB)
+        approach_limit = min(self._approach_limit(), reach - press)
+        return dc.replace(
+            fresh,
+            mode="travel",
+            travel=travel,
+            p_WS0=p_WS0,
+            R_WB=R_WB,
+            approach_limit=approach_limit,
+        )
 
-    def _line_length(self) -> float:
-        """Farthest ball-centre travel from the standoff a probe may need (m)."""
+    def _approach_limit(self) -> float:
+        """Farthest ball-centre travel from the standoff before contact (m): the travel limit
+        past the expected surface."""
         p = self._protocol
-        return 1e-3 * (p.standoff_mm + p.travel_limit_mm + p.press_depth_mm) - BALL_RADIUS
+        return 1e-3 * (p.standoff_mm + p.travel_limit_mm) - BALL_RADIUS
 
-    def _line_ok(self, ik: ProbeIk, q_goal, p_WS0, u, R_WB) -> bool:
-        q = q_goal
-        for s in np.arange(0.0, self._line_length() + _LINE_CHECK_STEP, _LINE_CHECK_STEP):
+    def _line_reach(self, ik: ProbeIk, q_goal, p_WS0, u, R_WB) -> float:
+        """How far (m) the ball centre can go along the probe line, up to the approach limit
+        plus the press depth, with the arm tracking it collision-free (the ball stays
+        ``clearance`` from the table: a cloud point a few mm below the true top would
+        otherwise take the whole line into the table)."""
+        q, reach = q_goal, 0.0
+        line = self._approach_limit() + 1e-3 * self._protocol.press_depth_mm
+        for s in np.arange(0.0, line + _LINE_CHECK_STEP, _LINE_CHECK_STEP):
             q_next = ik.track(q, p_WS0 + s * u, R_WB)
             if q_next is None or np.any(np.abs(q_next - q) > 0.2):
-                return False
+                break
             if not ik.collision_free(q_next):
-                return False
-            q = q_next
-        return True
+                break
+            q, reach = q_next, min(s, line)
+        return reach
 
     def _plan_travel(self, ik: ProbeIk, q_start, q_goal, p_WS0, u) -> TravelPlan | None:
         p = self._protocol
@@ -458,7 +477,7 @@ class ProbeController(LeafSystem):
         else:
             s = dc.replace(s, above=0, crossing=None)
         slow_from = 1e-3 * (p.standoff_mm - p.approach_distance_mm) - BALL_RADIUS
-        limit = 1e-3 * (p.standoff_mm + p.travel_limit_mm) - BALL_RADIUS
+        limit = s.approach_limit
         if s.s_cmd >= limit:
             return self._enter(dc.replace(s, ending="no_contact"), "retract", t)
         slow, accel = 1e-3 * p.approach_speed_mm_s, 1e-3 * p.line_accel_mm_s2

@@ -198,6 +198,20 @@ def test_empty_space_is_no_contact(hard_cell):
     assert hard_cell.ball_outside_block()
 
 
+def test_a_probe_line_into_the_table_is_shortened_not_refused(hard_cell):
+    """A z- target 12 mm above bare table: the full line (travel limit + press, 31.5 mm) would
+    take the ball into the table, so the approach stops where the arm's clearance ends, past
+    the target (the ball's surface reaches it), and the probe is ``no_contact``."""
+    point = (-0.01, 0.0, 0.012)
+    result = hard_cell.probe(ProbeTarget(3, 1, point, "z-"))
+    assert result.status == "no_contact"
+    log = hard_cell.command_log.FindLog(hard_cell.context)
+    during = (log.sample_times() >= result.t_start) & (log.sample_times() <= result.t_end)
+    lowest = min(hard_cell.controller.ik.ball_center(q)[2] for q in log.data()[:, during].T)
+    clearance = hard_cell.controller.ik.clearance
+    assert BALL_RADIUS + clearance - 1e-3 <= lowest <= point[2] + BALL_RADIUS
+
+
 def test_unreachable_target_does_not_move_the_arm(hard_cell):
     status = hard_cell.controller.GetOutputPort("status").Eval(hard_cell.controller_context)
     assert isinstance(status, ControllerStatus)
