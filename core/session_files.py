@@ -181,6 +181,40 @@ def truncate_incomplete_tail(path: str | Path) -> None:
         path.write_bytes(data[: data.rfind(b"\n") + 1])
 
 
+def set_aside_faults(path: str | Path) -> list[dict]:
+    """Moves the fault records (status ``fault:<kind>``) at the end of ``probes.jsonl`` to
+    ``faults.jsonl`` beside it, so a resumed session probes those targets again under the same
+    indices; returns them. The rewrite is atomic (a temporary file replaces the log).
+
+    A fault ends a session, so its record is the last; one before a completed probe is an
+    error (the log was edited).
+    """
+    path = Path(path)
+    records = read_probe_log(path)
+    kept = list(records)
+    while kept and str(kept[-1]["status"]).startswith("fault:"):
+        kept.pop()
+    faults = records[len(kept) :]
+    stray = [r["index"] for r in kept if str(r["status"]).startswith("fault:")]
+    if stray:
+        raise ValueError(f"{path}: fault records of probes {stray} precede completed probes")
+    if not faults:
+        return []
+    with (path.parent / "faults.jsonl").open("a", encoding="utf-8") as stream:
+        for record in faults:
+            stream.write(json.dumps(record, allow_nan=False) + "\n")
+        stream.flush()
+        os.fsync(stream.fileno())
+    temporary = path.with_suffix(".jsonl.tmp")
+    with temporary.open("w", encoding="utf-8") as stream:
+        for record in kept:
+            stream.write(json.dumps(record, allow_nan=False) + "\n")
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.replace(temporary, path)
+    return faults
+
+
 def write_probes_csv(records: Iterable[dict], path: str | Path) -> None:
     """``probes.csv``: one row per probe with :data:`CSV_COLUMNS` (curves left out)."""
     with Path(path).open("w", newline="", encoding="utf-8") as stream:

@@ -18,7 +18,8 @@ On the real cell the station also has a ``hardware.fault`` output (empty while h
 ends the run on the step it turns non-empty; the probe in progress is then logged as failed
 with status ``fault:<kind>``, the files are written for what was done, and the outcome
 carries the fault. The driver has already halted the arm; nothing here moves it again or
-unlocks a protective stop.
+unlocks a protective stop. Resuming moves that fault record to ``faults.jsonl`` and probes its
+target again under the same index.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from hardprobe.session_files import (
     ProbeLog,
     read_probe_log,
     record_to_result,
+    set_aside_faults,
     truncate_incomplete_tail,
     write_hardness_map_ply,
     write_probes_csv,
@@ -292,6 +294,7 @@ def run_session(
         if not log.path.is_file():
             raise FileNotFoundError(f"{log.path} does not exist: nothing to resume")
         truncate_incomplete_tail(log.path)
+        set_aside_faults(log.path)
         records = read_probe_log(log.path)
     elif log.path.exists() and log.path.stat().st_size > 0:
         raise ValueError(f"{out_dir} already holds a session; use --resume or another --out")

@@ -135,3 +135,30 @@ def test_a_killed_session_resumes_to_the_same_totals(tmp_path, write_block):
     records = check_session_folder(out, 4)
     for old, new in zip(before, records, strict=False):
         assert old == new, "a completed probe was changed or re-probed"
+
+
+@pytest.mark.slow
+def test_resuming_after_a_fault_probes_the_faulted_target_again(tmp_path, write_block):
+    """A probe logged ``fault:<kind>`` (as the real cell logs the probe a fault interrupted) is
+    set aside into ``faults.jsonl`` on resume, and its target is probed again as the same index."""
+    block = write_block(size=BLOCK, modulus=300e3, name="fault_block")
+    out = tmp_path / "faulted"
+    options = ["--object", str(block), "--num1", "2", "--num2", "0", "--no-progress"]
+    assert main(["simulate", *options, "--out", str(out)]) == 0
+    done = [json.loads(line) for line in (out / "probes.jsonl").read_text().splitlines()]
+    faulted = {
+        **done[1],
+        "status": "fault:link_lost",
+        "contact_point": None,
+        "displacement_mm": [],
+        "force_n": [],
+        "hardness_n_per_mm": None,
+        "fit_r2": None,
+    }
+    (out / "probes.jsonl").write_text(json.dumps(done[0]) + "\n" + json.dumps(faulted) + "\n")
+    assert main(["simulate", "--resume", str(out), "--no-progress"]) == 0
+    records = check_session_folder(out, 2)
+    assert records[0] == done[0]
+    assert records[1]["status"] == "ok" and records[1]["target"] == done[1]["target"]
+    set_aside = [json.loads(line) for line in (out / "faults.jsonl").read_text().splitlines()]
+    assert set_aside == [faulted]

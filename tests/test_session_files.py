@@ -20,6 +20,7 @@ from hardprobe.session_files import (
     read_probe_log,
     record_to_result,
     result_to_record,
+    set_aside_faults,
     truncate_incomplete_tail,
     write_hardness_map_ply,
     write_probes_csv,
@@ -143,3 +144,28 @@ def test_compare_says_cooked_is_harder(tmp_path):
     assert compare_sessions(cooked, raw).verdict.startswith("cooked is harder than raw")
     same = write_session(tmp_path / "same", "raw_steak", rng.normal(0.3, 0.03, 20))
     assert compare_sessions(raw, same).verdict.startswith("no clear difference")
+
+
+def test_set_aside_faults_moves_the_faulted_tail_and_keeps_the_rest(tmp_path):
+    path = tmp_path / "probes.jsonl"
+    records = [result_to_record(make_result(i)) for i in range(3)]
+    records[2]["status"] = "fault:link_lost"
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    moved = set_aside_faults(path)
+    assert [r["index"] for r in moved] == [2]
+    assert [r["index"] for r in read_probe_log(path)] == [0, 1]
+    assert [json.loads(line)["status"] for line in (tmp_path / "faults.jsonl").open()] == [
+        "fault:link_lost"
+    ]
+    assert set_aside_faults(path) == []
+    assert not (tmp_path / "probes.jsonl.tmp").exists()
+
+
+def test_a_fault_before_a_completed_probe_is_an_error(tmp_path):
+    path = tmp_path / "probes.jsonl"
+    records = [result_to_record(make_result(i)) for i in range(3)]
+    records[1]["status"] = "fault:over_force"
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    with pytest.raises(ValueError, match="probes \\[1\\] precede"):
+        set_aside_faults(path)
+    assert [r["status"] for r in read_probe_log(path)] == [r["status"] for r in records]
