@@ -52,7 +52,7 @@ from pydrake.math import RotationMatrix
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from hardprobe.frames import BALL_RADIUS, direction_vector
-from hardprobe.probing.hardness import contact_penetration_mm, fit_curve
+from hardprobe.probing.hardness import CONTACT_LAW_EXPONENT, contact_penetration_mm, fit_curve
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.probing.records import ProbeResult, ProbeTarget
 from hardprobe.station.scenario import Scenario
@@ -224,6 +224,9 @@ class ProbeController(LeafSystem):
         obstacle_aabb: (min, max) of the object's cloud bounding box in W (m), or None.
         period: update period (s); default ``scenario.arm.command_period``, the rate the
             station expects commands at.
+
+    The penetration at the contact threshold (``extra["penetration_mm"]``) is estimated with
+    the contact law of the scenario's driver (:data:`CONTACT_LAW_EXPONENT`).
     """
 
     def __init__(
@@ -240,6 +243,7 @@ class ProbeController(LeafSystem):
             raise ValueError(f"period must be a positive number of seconds, got {period}")
         self._protocol = protocol if protocol is not None else ProbeProtocol()
         self._scenario = scenario
+        self._contact_exponent = CONTACT_LAW_EXPONENT[scenario.driver]
         self._iks: dict[tuple | None, ProbeIk] = {}
         self._default_obstacle = _aabb_key(obstacle_aabb)
         self._ik = self._ik_for(self._default_obstacle)
@@ -592,7 +596,7 @@ class ProbeController(LeafSystem):
             fits = fit_curve(d, f)
             hardness, r2 = fits.linear.slope, fits.linear.r2
             extra.update(fits.as_dict())
-            extra["penetration_mm"] = contact_penetration_mm(d, f)
+            extra["penetration_mm"] = contact_penetration_mm(d, f, self._contact_exponent)
         result = ProbeResult(
             target=s.target,
             status=status,

@@ -134,3 +134,14 @@ def test_the_planner_learns_the_surface_behind_the_threshold_crossing():
     np.testing.assert_allclose(surface_point(result), [0.060, 0.0, 0.01])
     plain = ProbeResult(target, "ok", contact_point=[0.059, 0.0, 0.01], hardness_n_per_mm=0.1)
     np.testing.assert_allclose(surface_point(plain), [0.059, 0.0, 0.01])
+
+
+def test_a_hertz_curve_needs_the_hertz_exponent_for_its_penetration():
+    """The real cell's law (n = 1.5): the hydroelastic exponent would misread it."""
+    from hardprobe.probing.hardness import CONTACT_LAW_EXPONENT, contact_penetration_mm
+
+    d = np.arange(11) * 0.4
+    f = 0.05 * (d + 0.5) ** 1.5
+    hertz = CONTACT_LAW_EXPONENT["hardware"]
+    assert contact_penetration_mm(d, f, hertz) == pytest.approx(0.5, abs=1e-9)
+    assert abs(contact_penetration_mm(d, f, CONTACT_LAW_EXPONENT["sim"]) - 0.5) > 0.1

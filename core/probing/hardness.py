@@ -19,6 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: Near contact the force grows as F = c (d + delta)^n: n = 2 for the simulated hydroelastic
+#: ball (DESIGN.md 5), n = 1.5 (Hertz) for a real ball on an elastic body.
+CONTACT_LAW_EXPONENT = {"sim": 2.0, "hardware": 1.5}
+
 
 @dataclass(frozen=True)
 class LinearFit:
@@ -133,6 +137,6 @@ def fit_curve(displacement_mm, force_n) -> CurveFit:
     """The paper's slope plus the square-law (hydroelastic) and Hertz (d^1.5) fits."""
     return CurveFit(
         linear=fit_slope(displacement_mm, force_n),
-        quadratic=fit_power(displacement_mm, force_n, 2.0),
-        hertz=fit_power(displacement_mm, force_n, 1.5),
+        quadratic=fit_power(displacement_mm, force_n, CONTACT_LAW_EXPONENT["sim"]),
+        hertz=fit_power(displacement_mm, force_n, CONTACT_LAW_EXPONENT["hardware"]),
     )
