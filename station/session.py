@@ -51,6 +51,7 @@ from hardprobe.session_files import (
     write_summary,
 )
 from hardprobe.station import make_station
+from hardprobe.station.cell_view import add_measured_cell_view
 from hardprobe.station.scenario import Scenario
 from hardprobe.station.session_view import SessionView
 from hardprobe.systems.gp_planner import GpPlanner, PlannerState
@@ -124,7 +125,9 @@ def build_session(
 
     ``station``: a station with the ports of DESIGN.md 3, or a function that builds one (the
     caller owns and closes it, e.g. a hardware station), else ``make_station(scenario,
-    meshcat)``. It is built last: a hardware station connects, and its device threads start,
+    meshcat)``. With ``meshcat`` on the real cell (``scenario.driver == "hardware"``) the arm is
+    drawn from its measured joints (:mod:`hardprobe.station.cell_view`). The station is built
+    last: a hardware station connects, and its device threads start,
     only after the IK plants of the controller are built (that build holds the GIL ~0.2 s).
     """
     builder = DiagramBuilder()
@@ -141,6 +144,10 @@ def build_session(
     elif callable(station) and not isinstance(station, Diagram):
         station = station()
     station = builder.AddNamedSystem("station", station)
+    if meshcat is not None and scenario.driver == "hardware":
+        add_measured_cell_view(
+            builder, station.GetOutputPort("ur5e.position_measured"), scenario, meshcat
+        )
     builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())
     builder.Connect(camera.GetOutputPort("object_cloud"), planner.GetInputPort("object_cloud"))
     builder.Connect(camera.GetOutputPort("object_cloud"), controller.GetInputPort("object_cloud"))
