@@ -1,11 +1,14 @@
 """The paper's experiment: explore the raw and the cooked steak with the same settings, then
 say which is harder and compare the measured ratio with the models' ideal-probe ratio.
 
-For each session the ideal probe (``station/ideal_probe.py``, continuous plant, no noise) is
+The seed sets the planner's seed and the camera's and the load cell's noise. For each session
+the ideal probe (``station/ideal_probe.py``, continuous plant, no noise) is
 evaluated at the same targets and directions the session probed; the reference ratio is the
 ratio of those medians, so both ratios weigh the same points.
 
-Usage: ``python benchmarks/raw_vs_cooked.py [--num1 10 --num2 30 --seed 0 --out DIR]``
+Usage: ``python benchmarks/raw_vs_cooked.py [--num1 10 --num2 30 --seed 0 --out DIR]``; exits 1
+when the acceptance of issue 6 is not met (``hardprobe compare`` says cooked is harder, and the
+measured ratio is within 25 % of the ideal-probe ratio).
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         folder = args.out / name
         scenario = load_scenario()
         scenario.object.name = str(resolve_object(name)[1])
+        scenario.camera.noise.seed = scenario.load_cell.seed = args.seed
         t0 = time.perf_counter()
         outcome = run_session(scenario, config, folder, object_name=name, progress=False)
         print(f"{name}: {len(outcome.records)} probes, {time.perf_counter() - t0:.0f} s wall")
@@ -76,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         "ideal_median_cooked": ideal["cooked_steak"],
         "relative_difference": comparison.ratio / reference - 1.0,
         "verdict": comparison.verdict,
+        "cooked_is_harder": comparison.ratio_low > 1.0,
     }
+    report["within_25_percent"] = abs(report["relative_difference"]) <= 0.25
     (args.out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     print(f"machine: {report['machine']}")
     print(f"command: {report['command']}")
@@ -89,7 +95,12 @@ def main(argv: list[str] | None = None) -> int:
         f"difference {100 * report['relative_difference']:+.1f} %"
     )
     print(comparison.verdict)
-    return 0
+    passed = report["cooked_is_harder"] and report["within_25_percent"]
+    print(
+        "acceptance (cooked harder, ratio within 25 % of the ideal): "
+        + ("met" if passed else "NOT met")
+    )
+    return 0 if passed else 1
 
 
 if __name__ == "__main__":
