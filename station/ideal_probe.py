@@ -7,8 +7,9 @@ only the scenario's object. The force is the contact force on the ball read from
 contact results -- not the weld reaction, the load-cell model, the arm or the controller of
 the simulated cell -- so a bug in either path cannot hide in both. Contact is the first depth
 where the force exceeds the threshold (bisected to ``tolerance``); the samples are the forces
-at that depth plus each press step; the slope fit is the one of
-:mod:`hardprobe.probing.hardness`. Used by tests and benchmarks.
+at that depth plus each press step; the slope fit and the penetration-at-contact estimate
+(``extra["penetration_mm"]``) are the probe controller's (:mod:`hardprobe.probing.hardness`).
+Used by tests and benchmarks.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from hardprobe.frames import BALL_RADIUS, direction_vector
-from hardprobe.probing.hardness import fit_curve
+from hardprobe.probing.hardness import contact_penetration_mm, fit_curve
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.probing.records import ProbeResult, ProbeTarget
 from hardprobe.station.objects import add_object
@@ -130,6 +131,7 @@ class IdealProbe:
             fits = fit_curve(d_mm, f_n)
             hardness, r2 = fits.linear.slope, fits.linear.r2
             extra.update(fits.as_dict())
+            extra["penetration_mm"] = contact_penetration_mm(d_mm, f_n)
         return ProbeResult(
             target=target,
             status=status,

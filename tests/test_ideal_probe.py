@@ -91,3 +91,12 @@ def test_bad_direction_raises(ideal):
         ideal.force([0.0, 0.0, 0.1], [0.0, 0.0, -3.0])
     with pytest.raises(ValueError, match="unknown probe direction"):
         ideal.probe([0.0, 0.0, 0.1], "z+")
+
+
+def test_the_ideal_probe_estimates_its_penetration_at_contact_as_the_controller_does(ideal):
+    """The crossing of the threshold lies inside the surface; the square-law extrapolation of
+    the curve puts the surface back within 0.1 mm of the true top."""
+    result = ideal.probe(np.array([0.01, 0.0, SIZE[2]]), "z-")
+    crossing_depth_mm = 1e3 * (SIZE[2] - result.contact_point[2])
+    assert crossing_depth_mm > 0.05
+    assert result.extra["penetration_mm"] == pytest.approx(crossing_depth_mm, abs=0.1)
