@@ -5,6 +5,10 @@ driver: hardware
 hardware:
   # Station I/O period (s): robot polling, servoJ commands and force publishing, 125 Hz.
   control_period: 0.008
+  # SCHED_FIFO priority (1-99) of the cell process that runs the device I/O and the safety
+  # loops, so other load on the PC cannot delay them; 0 = normal scheduling. Needs root,
+  # CAP_SYS_NICE or an rtprio limit (/etc/security/limits.conf); else a warning, normal priority.
+  cell_priority: 20
   robot:
     # Controller address. The dashboard (29999), script (30003) and RTDE (30004) ports are
     # probed with a real handshake first, so a wrong IP fails in connect_timeout s per port.

@@ -158,13 +158,17 @@ class CameraHardwareConfig:
 @dc.dataclass
 class HardwareConfig:
     """The real cell. ``control_period`` is the station's I/O period (s): robot polling,
-    servoJ commands and force publishing happen once per period."""
+    servoJ commands and force publishing happen once per period. ``cell_priority`` is the
+    SCHED_FIFO priority (1-99) of the cell process, which runs the device I/O and the safety
+    loops; 0 keeps normal scheduling. Without the right to it (root, CAP_SYS_NICE or an
+    ``rtprio`` limit) the cell process runs at normal priority and the station warns."""
 
     robot: RobotConfig = dc.field(default_factory=RobotConfig)
     load_cell: LoadCellHardwareConfig = dc.field(default_factory=LoadCellHardwareConfig)
     force_watchdog: ForceWatchdogConfig = dc.field(default_factory=ForceWatchdogConfig)
     camera: CameraHardwareConfig = dc.field(default_factory=CameraHardwareConfig)
     control_period: float = 0.008
+    cell_priority: int = 20
 
     def __post_init__(self) -> None:
         self.validate()
@@ -172,6 +176,8 @@ class HardwareConfig:
     def validate(self) -> None:
         """Raises ValueError for an out-of-range field (yaml_load_typed skips __post_init__)."""
         _positive(self, "control_period")
+        if not 0 <= self.cell_priority <= 99:
+            raise ValueError(f"hardware.cell_priority must be in [0, 99], got {self.cell_priority}")
         for part in (self.robot, self.load_cell, self.force_watchdog, self.camera):
             part.validate()
 

@@ -3,8 +3,9 @@
 It reads the load cell's newest sample at ``rate`` and calls ``on_trip(kind, message)`` once
 when |force| exceeds ``limit`` (``over_force``), when the cell has faulted (its fault's kind),
 or when the newest sample is older than ``max_sample_age`` (``cell_stale``). ``on_trip`` is
-the UR driver's ``stop``, so the arm stops even if the Drake loop that normally reads the
-force is slow or stuck in Python.
+the UR driver's ``stop``. On the cell it runs inside the cell process
+(:mod:`hardprobe.hardware.cell_process`) next to the driver, so the arm stops even while the
+Drake process is stuck in a long planning or IK call.
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """The hardware station: the real cell behind the same ports as the simulated one.
 
-``make_hardware_station(scenario)`` connects the UR5e (ports probed first), opens and tares
-the load cell (the stylus must be free), starts the independent force watchdog, opens the
-camera, and returns a :class:`HardwareStation` Diagram with exactly the ports of DESIGN.md 3:
+``make_hardware_station(scenario)`` starts the cell process (:mod:`~.cell_process`), which
+connects the UR5e (ports probed first), opens and tares the load cell (the stylus must be
+free) and starts the independent force watchdog, all in their own OS process; then it opens the
+camera and returns a :class:`HardwareStation` Diagram with exactly the ports of DESIGN.md 3:
 
 - in: ``ur5e.position`` (6, rad, ur_rtde joint order);
 - out: ``ur5e.position_measured`` (6), ``ur5e.velocity_estimated`` (6), ``stylus.force`` (1, N),
@@ -11,7 +12,8 @@ camera, and returns a :class:`HardwareStation` Diagram with exactly the ports of
 
 plus ``hardware.fault`` (str: empty while healthy, else ``fault:<kind>: <message>``). Nothing
 here imports the simulation-only ports. Call :meth:`HardwareStation.close` when done (or use
-it as a context manager): it stops the watchdog, the cell, the arm's script and the camera.
+it as a context manager): it stops the arm's script, ends the cell process and closes the
+camera.
 """
 
 from __future__ import annotations
@@ -19,48 +21,33 @@ from __future__ import annotations
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from hardprobe.hardware.camera import CameraBackend, X_WC_of, open_camera
+from hardprobe.hardware.cell_process import CellProcess
 from hardprobe.hardware.config import HardwareConfig
 from hardprobe.hardware.faults import FaultError
-from hardprobe.hardware.force_watchdog import ForceWatchdog
-from hardprobe.hardware.load_cell import LoadCell
 from hardprobe.hardware.systems import CameraSystem, FaultCombiner, StylusForceSystem, UrArmSystem
-from hardprobe.hardware.ur_driver import UrDriver
 
 
 class HardwareStation(Diagram):
-    """The real cell as a Diagram; owns the device drivers (see the module docstring)."""
+    """The real cell as a Diagram; owns the cell process (``cell``) and the camera (see the
+    module docstring)."""
 
-    def __init__(
-        self,
-        config: HardwareConfig,
-        *,
-        driver: UrDriver | None = None,
-        cell: LoadCell | None = None,
-        camera: CameraBackend | None = None,
-    ) -> None:
+    def __init__(self, config: HardwareConfig, *, camera: CameraBackend | None = None) -> None:
         super().__init__()
         config.validate()
         self.config = config
-        self.driver, self.cell, self.camera, self.watchdog = None, None, None, None
+        self.cell: CellProcess | None = None
+        self.camera: CameraBackend | None = None
         try:
-            self.driver = driver or UrDriver(config.robot)
-            if driver is None:
-                self.driver.connect()
-            self.cell = cell or LoadCell(config.load_cell)
-            if self.cell.tare_raw is None:
-                self.cell.tare()
-            if self.cell.peek() is None:
-                self.cell.start()
-            self.watchdog = ForceWatchdog(config.force_watchdog, self.cell, self.driver.stop)
-            self.watchdog.start()
+            self.cell = CellProcess(config)
+            self.cell.start()
             self.camera = camera or open_camera(config.camera)
         except BaseException:
             self.close()
             raise
         period = config.control_period
         b = DiagramBuilder()
-        arm = b.AddNamedSystem("ur5e", UrArmSystem(self.driver, period))
-        force = b.AddNamedSystem("stylus", StylusForceSystem(self.cell, self.driver, period))
+        arm = b.AddNamedSystem("ur5e", UrArmSystem(self.cell, period))
+        force = b.AddNamedSystem("stylus", StylusForceSystem(self.cell, period))
         cam = b.AddNamedSystem("camera", CameraSystem(self.camera, X_WC_of(config.camera)))
         faults = b.AddNamedSystem("faults", FaultCombiner(["ur5e", "stylus"]))
         b.Connect(arm.GetOutputPort("fault"), faults.get_input_port(0))
@@ -82,20 +69,15 @@ class HardwareStation(Diagram):
         """Raises the station's FaultError (the first one) if ``hardware.fault`` is set."""
         text = self.GetOutputPort("hardware.fault").Eval(context)
         if text:
-            fault = self.driver.fault
+            fault = self.cell.fault if self.cell is not None else None
             raise fault if fault is not None else FaultError(text.split(":")[1], text)
 
     def close(self) -> None:
-        """Stops the watchdog and releases the cell, the arm and the camera (idempotent)."""
-        for part, method in (
-            (self.watchdog, "stop"),
-            (self.cell, "close"),
-            (self.driver, "close"),
-            (self.camera, "close"),
-        ):
+        """Ends the cell process (the arm's script stopped) and closes the camera (idempotent)."""
+        for part in (self.cell, self.camera):
             if part is not None:
-                getattr(part, method)()
-        self.driver, self.cell, self.camera, self.watchdog = None, None, None, None
+                part.close()
+        self.cell, self.camera = None, None
 
     def __enter__(self) -> HardwareStation:
         return self

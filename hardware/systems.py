@@ -3,9 +3,12 @@
 Each keeps what it measured in its Context (discrete state for numbers, abstract state for the
 fault text and the cloud) and talks to its device only in events: a periodic unrestricted
 update polls the device into the state, a periodic publish sends the arm's servoJ command, an
-initialization event captures the camera. Output ports only copy state, so evaluating them
-never touches hardware. The device objects (drivers) are resources owned by the station; the
-systems hold no Python attribute that changes during a simulation.
+initialization event captures the camera. Output ports only copy state (they are declared
+with state-only prerequisites), so evaluating them never touches hardware. The arm and the
+force come from the :class:`CellProcess` (the device I/O and the safety loops run in their own
+OS process; these systems only read its shared memory and send it commands); it and the camera
+are resources owned by the station; the systems hold no Python attribute that changes during
+a simulation.
 """
 
 from __future__ import annotations
@@ -18,9 +21,8 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
 from hardprobe.hardware.camera import CameraBackend
+from hardprobe.hardware.cell_process import CellProcess
 from hardprobe.hardware.faults import FaultError
-from hardprobe.hardware.load_cell import LoadCell
-from hardprobe.hardware.ur_driver import UrDriver
 
 
 def _fault_text(e: FaultError) -> str:
@@ -31,28 +33,36 @@ class UrArmSystem(LeafSystem):
     """UR5e I/O: ``ur5e.position`` in; ``ur5e.position_measured``, ``ur5e.velocity_estimated``
     and ``fault`` (empty string while healthy, else ``fault:<kind>: <message>``) out.
 
-    Every ``period`` s an unrestricted update copies the driver's newest sample (or its fault)
-    into the state and a publish event sends ``servo_j`` of the commanded joints (rad); with
-    ``ur5e.position`` unconnected it sends nothing (a dry run).
+    Every ``period`` s an unrestricted update copies the cell's newest robot sample (or its
+    fault) into the state and a publish event sends ``servo_j`` of the commanded joints (rad);
+    with ``ur5e.position`` unconnected it sends nothing (a dry run).
     """
 
-    def __init__(self, driver: UrDriver, period: float) -> None:
+    def __init__(self, cell: CellProcess, period: float) -> None:
         super().__init__()
-        self._driver, self._period = driver, period
-        q0 = driver.sample().q
+        self._cell, self._period = cell, period
+        q0 = cell.sample().q
         self._q_cmd = self.DeclareVectorInputPort("ur5e.position", 6)
         self._x = self.DeclareDiscreteState(np.concatenate([q0, np.zeros(6)]))
         self._fault = self.DeclareAbstractState(AbstractValue.Make(""))
+        x_only = {self.discrete_state_ticket(self._x)}
         self.DeclareVectorOutputPort(
-            "ur5e.position_measured", 6, lambda c, o: o.SetFromVector(self._state(c)[:6])
+            "ur5e.position_measured",
+            6,
+            lambda c, o: o.SetFromVector(self._state(c)[:6]),
+            prerequisites_of_calc=x_only,
         )
         self.DeclareVectorOutputPort(
-            "ur5e.velocity_estimated", 6, lambda c, o: o.SetFromVector(self._state(c)[6:])
+            "ur5e.velocity_estimated",
+            6,
+            lambda c, o: o.SetFromVector(self._state(c)[6:]),
+            prerequisites_of_calc=x_only,
         )
         self.DeclareAbstractOutputPort(
             "fault",
             lambda: AbstractValue.Make(""),
             lambda c, o: o.set_value(c.get_abstract_state(self._fault).get_value()),
+            prerequisites_of_calc={self.abstract_state_ticket(self._fault)},
         )
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._poll)
         self.DeclarePeriodicPublishEvent(period, 0.0, self._command)
@@ -64,49 +74,51 @@ class UrArmSystem(LeafSystem):
         if context.get_abstract_state(self._fault).get_value():
             return
         try:
-            s = self._driver.sample()
+            s = self._cell.sample()
         except FaultError as e:
             state.get_mutable_abstract_state(self._fault).set_value(_fault_text(e))
             return
         state.get_mutable_discrete_state(self._x).set_value(np.concatenate([s.q, s.qd]))
 
     def _command(self, context) -> None:
-        if context.get_abstract_state(self._fault).get_value() or self._driver.fault is not None:
+        if context.get_abstract_state(self._fault).get_value() or self._cell.fault is not None:
             return
         if not self._q_cmd.HasValue(context):
             return  # nothing commands the arm (a dry run): send nothing
         try:
-            self._driver.servo_j(self._q_cmd.Eval(context), self._period)
+            self._cell.servo_j(self._q_cmd.Eval(context), self._period)
         except FaultError:
-            return  # latched in the driver; the next update reports it
+            return  # latched in the cell process; the next update reports it
 
     def check(self, context) -> None:
         """Raises FaultError if the arm has faulted (the CLI's one-line reason)."""
         text = context.get_abstract_state(self._fault).get_value()
         if text:
-            raise self._driver.fault or FaultError("unknown", text)
+            raise self._cell.fault or FaultError("unknown", text)
 
 
 class StylusForceSystem(LeafSystem):
-    """``stylus.force`` (1, N, tared compression) and ``fault`` from the polled load cell.
-
-    A cell fault (timeout, rate, protocol) also stops the arm through ``driver.stop``.
+    """``stylus.force`` (1, N, tared compression) and ``fault`` from the cell process's newest
+    load-cell sample. A cell fault (timeout, rate, protocol, stale) has already stopped the arm
+    there (the force watchdog); this only reports it.
     """
 
-    def __init__(self, cell: LoadCell, driver: UrDriver, period: float) -> None:
+    def __init__(self, cell: CellProcess, period: float) -> None:
         super().__init__()
-        self._cell, self._driver = cell, driver
+        self._cell = cell
         self._force = self.DeclareDiscreteState(1)
         self._fault = self.DeclareAbstractState(AbstractValue.Make(""))
         self.DeclareVectorOutputPort(
             "stylus.force",
             1,
             lambda c, o: o.SetFromVector(c.get_discrete_state(self._force).get_value()),
+            prerequisites_of_calc={self.discrete_state_ticket(self._force)},
         )
         self.DeclareAbstractOutputPort(
             "fault",
             lambda: AbstractValue.Make(""),
             lambda c, o: o.set_value(c.get_abstract_state(self._fault).get_value()),
+            prerequisites_of_calc={self.abstract_state_ticket(self._fault)},
         )
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._poll)
 
@@ -114,10 +126,9 @@ class StylusForceSystem(LeafSystem):
         if context.get_abstract_state(self._fault).get_value():
             return
         try:
-            sample = self._cell.latest()
+            sample = self._cell.force()
         except FaultError as e:
             state.get_mutable_abstract_state(self._fault).set_value(_fault_text(e))
-            self._driver.stop(e.kind, e.detail)
             return
         state.get_mutable_discrete_state(self._force).set_value([sample.force_n])
 
@@ -138,11 +149,13 @@ class CameraSystem(LeafSystem):
             "camera.point_cloud",
             lambda: AbstractValue.Make(PointCloud(0)),
             lambda c, o: o.set_value(c.get_abstract_state(self._cloud).get_value()),
+            prerequisites_of_calc={self.abstract_state_ticket(self._cloud)},
         )
         self.DeclareAbstractOutputPort(
             "camera.depth_image",
             lambda: AbstractValue.Make(ImageDepth32F(0, 0)),
             lambda c, o: o.set_value(c.get_abstract_state(self._depth).get_value()),
+            prerequisites_of_calc={self.abstract_state_ticket(self._depth)},
         )
         self.DeclareInitializationUnrestrictedUpdateEvent(self._capture)
 

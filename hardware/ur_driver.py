@@ -9,7 +9,12 @@ reported, never unlocked. The stop of last resort is the controller-side RTDE in
 configured at connect: once the driver faults it stops writing, and the controller stops the
 program within 1/``watchdog_min_frequency`` s. ``ur_rtde`` calls that wait for the controller
 (stopJ, servoStop) are only made while the link is healthy; otherwise the driver sends the
-dashboard ``stop`` over its own socket with a timeout.
+dashboard ``stop`` over its own socket with a timeout. Once the link has failed the driver
+makes no further ``ur_rtde`` call at all: ``ur_rtde`` 1.6.5 has segfaulted when a call
+(which reconnects the control interface by itself) raced its reconnect after a link drop.
+
+The driver runs inside the cell process (:mod:`hardprobe.hardware.cell_process`), whose only
+job is the device I/O and the safety loops, so the session's planning cannot starve it.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import socket
 import struct
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,6 +46,8 @@ RECEIVE_VARIABLES = [
     "runtime_state",
     "robot_status_bits",
 ]
+#: Faults after which the RTDE link counts as dead: no ur_rtde call is made any more.
+LINK_FAULTS = ("link_lost", "stale_data")
 
 
 @dataclass(frozen=True)
@@ -53,6 +61,14 @@ class RobotSample:
     qd: np.ndarray
     safety_status_bits: int
     runtime_state: int
+
+
+def check_joint_target(q) -> np.ndarray:
+    """``q`` as 6 finite joint positions (rad); a ValueError otherwise."""
+    q = np.asarray(q, float).reshape(-1)
+    if q.shape != (6,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"servo_j needs 6 finite joint positions, got {q}")
+    return q
 
 
 def _recv_until(sock: socket.socket, n: int, deadline: float) -> bytes:
@@ -132,11 +148,18 @@ class UrDriver:
     A supervisor thread reads the controller at ``supervisor_rate``, checks link, freshness
     and safety state, kicks the controller watchdog while all is well, and on the first fault
     stops the arm and latches the fault: every later motion call raises :class:`FaultError`.
+    ``on_fault(fault, time)`` is called once, under the driver's lock, when the fault latches
+    (the cell process publishes it from there at once).
     """
 
-    def __init__(self, config: RobotConfig) -> None:
+    def __init__(
+        self,
+        config: RobotConfig,
+        on_fault: Callable[[FaultError, float], None] | None = None,
+    ) -> None:
         config.validate()
         self.config = config
+        self._on_fault = on_fault
         self._lock = threading.RLock()
         self._receive = None
         self._control = None
@@ -180,7 +203,11 @@ class UrDriver:
         return sample
 
     def close(self) -> None:
-        """Stops the supervisor, halts servoing if the link is healthy and disconnects."""
+        """Stops the supervisor, halts servoing if the link is healthy and disconnects.
+
+        After a link fault, dropping the interfaces runs ur_rtde's destructors on the dead
+        link, which has segfaulted: the cell process skips ``close`` then and exits instead.
+        """
         self._running = False
         if self._thread is not None:
             self._thread.join(timeout=1.0)
@@ -262,7 +289,9 @@ class UrDriver:
             return
         self._fault = fault
         self.fault_time = time.monotonic()
-        if fault.kind in ("link_lost", "stale_data"):
+        if self._on_fault is not None:
+            self._on_fault(fault, self.fault_time)
+        if fault.kind in LINK_FAULTS:
             dashboard_stop(self.config.ip, timeout=0.2)
         elif fault.kind not in ("protective_stop", "emergency_stop", "program_not_running"):
             self._halt()
@@ -290,22 +319,31 @@ class UrDriver:
     def servo_j(self, q: np.ndarray, period: float) -> None:
         """Servos towards joint target ``q`` (rad, ur_rtde order) for ``period`` s.
 
-        The step from the previous target is limited to ``max_joint_speed * period`` per joint;
-        a non-finite or wrongly sized target is a ValueError.
+        The step from the previous target is limited per joint to ``max_joint_speed`` times the
+        wall-clock time since the previous call, at most ``period``: after a stall Drake's
+        real-time simulator catches up with a burst of commands, which would otherwise move the
+        arm faster than ``max_joint_speed``. A non-finite or wrongly sized target is a
+        ValueError.
         """
-        q = np.asarray(q, float).reshape(-1)
-        if q.shape != (6,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"servo_j needs 6 finite joint positions, got {q}")
+        q = check_joint_target(q)
         with self._lock:
             if self._fault is not None:
                 raise self._fault
+            if not (self._receive.isConnected() and self._control.isConnected()):
+                # seen before the supervisor: never call servoJ (it would reconnect) on it
+                self._latch(
+                    FaultError("link_lost", f"the RTDE connection to {self.config.ip} is closed")
+                )
+                raise self._fault
+            now = time.monotonic()
             base = self._last_target if self._last_target is not None else self._sample.q
-            step = self.config.max_joint_speed * period
+            elapsed = period if self._last_target is None else now - self._last_servo_time
+            step = self.config.max_joint_speed * min(period, max(elapsed, 0.0))
             q = base + np.clip(q - base, -step, step)
             self._control.servoJ(
                 list(q), 0.0, 0.0, period, self.config.servo_lookahead_time, self.config.servo_gain
             )
-            self._last_target = q
+            self._last_target, self._last_servo_time = q, now
 
     def stop(self, kind: str, message: str) -> None:
         """Stops the arm now and latches fault ``kind`` (over-force, cell timeout, user)."""

@@ -56,6 +56,8 @@ def test_bad_values_are_value_errors_with_the_field_name():
         LoadCellHardwareConfig(sign=2.0)
     with pytest.raises(ValueError, match="camera.backend"):
         CameraHardwareConfig(backend="kinect")
+    with pytest.raises(ValueError, match="cell_priority"):
+        HardwareConfig(cell_priority=100)
 
 
 def test_replay_reads_ply_and_pcd_and_the_extrinsics_move_it_to_world(tmp_path):

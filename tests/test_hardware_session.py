@@ -6,25 +6,25 @@ World frame W (DESIGN.md 2): the virtual block stands on the table at the centre
 x = -0.4 m, yawed by pi: p_B = (-(x + 0.4), -y, z)). The replayed cloud is the table around the
 block plus its top and four sides, in the camera frame C of X_WC = (0.5, 0, 0.45), no rotation.
 
-Timing. The station's device threads (UR supervisor and watchdog kick, load-cell poll, force
-watchdog) share the GIL with the session: its planner and IK hold the GIL for up to ~1.3 s
-at a time (an unreachable target's IK seeds; the GP1 Cholesky, 1.2 s with two OpenBLAS
-threads, so these tests use one; measured with a stall monitor), and one load-cell read
-once took 3.9 s in total. With the cell.yaml defaults (20 Hz
-controller watchdog, 0.1 s force-sample age) the first such stall stops the session
-(``program_not_running``, ``cell_stale``). The fake cell here tolerates them: controller
-watchdog 0.2 Hz, force-sample age 5 s, cell read timeout 2 s. So the last-resort watchdog is
-not what these tests time; the halts they time are the host's stop after it detects a fault,
-the fake's own protective stop, and the arm stopping at its last servoJ target when the link
-dies.
+Timing: the cell.yaml defaults (20 Hz controller watchdog, 0.05 s load-cell read timeout and
+50 Hz minimum rate, 0.1 s force-sample age). The station's device I/O and safety loops run in
+the cell process (hardware/cell_process.py), so the session's planning and IK, which hold the
+GIL for up to ~1.3 s, cannot starve them. The cell process runs under SCHED_FIFO
+(``hardware.cell_priority``) and so do the fakes (tests/fakes/harness.py): at normal priority,
+on two cores loaded by the session's BLAS threads and other jobs, the Python fakes and the cell
+process missed 50 ms deadlines within seconds. Two robot settings differ from the defaults: the
+connect timeout (1 s a port, for the wrong-IP test) and the stale timeout, 0.1 s instead of
+0.05 s: in about one session in ten the controller timestamp stood still for 57 ms during the
+session's CPU-heavy phases (a spurious ``stale_data``; most likely the fake's RTDE stream, one
+of a dozen Python threads in the fake). test_hardware_ur_driver.py and
+test_hardware_cell_process.py use the default 0.05 s. A dead link or a silent peer makes the
+arm stop at its last servoJ target, and the controller watchdog stops the program 50 ms after
+the cell process stops kicking it.
 """
 
 from __future__ import annotations
 
 import json
-import signal
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -35,15 +35,14 @@ import pytest
 from fakes import ur5e_kinematics as kin
 from fakes.harness import FakeController, next_loopback, time_limit
 from test_session import check_session_folder
-from threadpoolctl import threadpool_limits
 
 import hardprobe.hardware.station as hardware_station
 from hardprobe.cli import EXIT_FAULT, main
 from hardprobe.hardware.config import RobotConfig
 
-#: Real-time tests: the fakes and the device threads run on wall-clock deadlines and share the
-#: GIL with the session's planning; under heavy CPU load they miss them (3 of 42 failed at load
-#: average 6, none at 1-2). A failure is re-run up to twice; three in a row fail the suite.
+#: Real-time tests: the fakes and the cell process run on wall-clock deadlines on two cores
+#: shared with other work; under heavy CPU load they can miss them. A failure is re-run up to
+#: twice; three in a row fail the suite.
 pytestmark = pytest.mark.flaky(reruns=2)
 
 K_BLOCK = 0.3  # N/mm
@@ -51,7 +50,6 @@ CENTER_W = np.array([0.0, 0.0, 0.02])
 HALF = np.array([0.04, 0.04, 0.02])
 X_WC = [0.5, 0.0, 0.45, 0.0, 0.0, 0.0]
 TCP = np.array(RobotConfig().tcp)
-WATCHDOG_HZ = 0.2  # s^-1: the controller stops the program after 5 s without a kick
 #: The fake's names of the ur_rtde commands that move the arm (servo/stop calls do not).
 MOTION_COMMANDS = {"movej", "movej_ik", "movel", "movel_fk", "speedj", "speedl", "servoj"}
 SIM_ONLY = ("contact_results", "body_poses", "query_object", "reaction_forces", "sim_station")
@@ -85,17 +83,13 @@ hardware:
     ip: {host}
     connect_timeout: 1.0
     stale_timeout: 0.1
-    watchdog_min_frequency: {WATCHDOG_HZ}
   load_cell:
     port: {cell_port}
     protocol: ascii
     sign: -1.0
     newtons_per_raw: 0.001
-    timeout: 2.0
-    min_rate_hz: 1.0
   force_watchdog:
     limit: {force_limit}
-    max_sample_age: 5.0
   camera:
     backend: replay
     file: {capture}
@@ -129,25 +123,15 @@ def cell(tmp_path, capture):
     fake.close()
 
 
-@pytest.fixture(autouse=True)
-def one_blas_thread(monkeypatch):
-    """One BLAS thread in this process and in CLI subprocesses: on 2 cores shared with the
-    fakes, a 2-thread OpenBLAS Cholesky held the GIL ~1.2 s (0.1 s with one thread), and one
-    load-cell read then took 3.9 s (a spurious ``cell_timeout`` at the start)."""
-    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
-    with threadpool_limits(1):
-        yield
-
-
 @pytest.fixture
 def stations(monkeypatch):
-    """Records every hardware station the CLI builds, with its driver and force watchdog."""
+    """Records every hardware station the CLI builds, with its cell process."""
     made = []
     real = hardware_station.make_hardware_station
 
     def spy(scenario):
         station = real(scenario)
-        made.append((station, station.driver, station.watchdog))
+        made.append((station, station.cell))
         return station
 
     monkeypatch.setattr(hardware_station, "make_hardware_station", spy)
@@ -185,8 +169,9 @@ def test_a_short_exploration_writes_the_simulated_session_outputs(cell, stations
         "session.json",
     }  # fmt: skip
     assert "servoj" in {e["name"] for e in fake.named("command")}
-    ((station, driver, _),) = stations
-    assert driver.fault is None and station.driver is None  # closed cleanly
+    ((station, cell_process),) = stations
+    assert cell_process.fault is None and station.cell is None  # closed cleanly
+    assert cell_process.exit_code == 0
 
 
 def _ball_gap(q) -> float:
@@ -217,8 +202,7 @@ def _inject_on_approach(fake, log, completed: int, kind: str | None, stop: threa
 
 # (fake fault, fault names accepted in the log, probes completed before it, what the halt is
 # timed from, the bound (s)). A dead link stops the servoJ targets, so the fake arm stops at
-# the last one; a silent peer is seen as stale data after stale_timeout (0.1 s). Only the
-# controller watchdog (here 1 / WATCHDOG_HZ) would stop an arm that kept moving on its own.
+# the last one; a silent peer is seen as stale data after stale_timeout (0.1 s).
 FAULTS = {
     "link_drop": ("drop_link", {"link_lost"}, 1, "injection", 0.1),
     "silent_peer": ("silent", {"stale_data", "link_lost"}, 1, "injection", 0.2),
@@ -242,29 +226,17 @@ def test_a_fault_mid_probe_halts_the_arm_and_keeps_the_completed_probes(
     stop = threading.Event()
     injected, watcher = _inject_on_approach(fake, out / "probes.jsonl", completed, kind, stop)
     argv = _argv(path, out, "--num1", "2", "--num2", "0", "--yes")
-    # A lost link or a silent peer runs the CLI in a subprocess: ur_rtde has segfaulted after
-    # a lost link, and that must not end the test run.
-    in_subprocess = kind in ("drop_link", "silent")
+    # ur_rtde runs only in the cell process: whatever it does after a lost link cannot end
+    # this process, so every case runs the CLI in-process.
     try:
-        if in_subprocess:
-            cli = [sys.executable, "-m", "hardprobe.cli", *argv]
-            proc = subprocess.run(cli, capture_output=True, text=True, timeout=90, cwd=tmp_path)
-            if proc.returncode == -signal.SIGSEGV:
-                # Known, in 2 of 4 link drops: ur_rtde 1.6.5's reconnect races the driver's
-                # supervisor calls (hardware/ur_driver.py must stop calling it once the link is
-                # lost). Only this crash is an expected failure; any other outcome is checked.
-                pytest.xfail(f"ur_rtde segfaulted after the fault: {proc.stderr[-300:]!r}")
-            code, err = proc.returncode, proc.stderr
-        else:
-            with time_limit(60):
-                code = main(argv)
-            err = capsys.readouterr().err
+        with time_limit(60):
+            code = main(argv)
+        err = capsys.readouterr().err
     finally:
         stop.set()
         watcher.join(timeout=5)
     assert code == EXIT_FAULT, err[-2000:]
-    # ur_rtde prints its own notes about a lost link (in the subprocess cases) before the line.
-    line = _one_line(err) if not in_subprocess else err.strip().splitlines()[-1]
+    line = _one_line(err)
     assert line.startswith("hardprobe: stopped by fault:") and "halted" in line
     if completed:
         records = check_session_folder(out, completed + 1)
@@ -279,12 +251,9 @@ def test_a_fault_mid_probe_halts_the_arm_and_keeps_the_completed_probes(
     assert failed["status"] in line
     if kind is not None:
         assert "t" in injected, "the fault was never injected"
-    t_ref = injected.get("t")
-    if not in_subprocess:
-        ((_, driver, watchdog),) = stations
-        assert driver.fault is not None and driver.fault.kind in names
-        if reference == "detection":
-            t_ref = watchdog.trip[2] if case == "over_force" else driver.fault_time
+    ((_, cell_process),) = stations
+    assert cell_process.fault is not None and cell_process.fault.kind in names
+    t_ref = injected.get("t") if reference == "injection" else cell_process.fault_time
     halted = fake.wait_for("halted", 5.0, after=t_ref - 0.005)
     delay = halted["t"] - t_ref
     print(f"{case}: {failed['status']}, halted {1e3 * delay:.0f} ms after the {reference}")

@@ -122,6 +122,15 @@ def test_the_station_has_exactly_the_design_ports(soft):
     assert inputs == {"ur5e.position"} and outputs == STATION_PORTS
 
 
+def test_no_output_depends_on_the_command_input(soft):
+    """The device systems' outputs copy state only (state prerequisites), so a controller
+    that reads ``ur5e.position_measured`` and writes ``ur5e.position`` forms no loop."""
+    _, station = soft
+    inputs = range(station.num_input_ports())
+    outputs = range(station.num_output_ports())
+    assert not any(station.HasDirectFeedthrough(i, o) for i in inputs for o in outputs)
+
+
 def test_reading_joints_force_and_the_cloud_moves_nothing(soft):
     fake, station = soft
     sim = Simulator(station)  # a dry run: initialize (captures the cloud), evaluate, no steps
@@ -166,8 +175,8 @@ def test_the_force_watchdog_stops_an_overload(cloud_file):
     fake, station = _make(10.0, cloud_file)  # 10 N/mm: 1 mm in is already over 9 N
     try:
         st, ctx = _run(station, _q_pressed(0.002), 1.5)
-        assert station.watchdog.trip is not None and station.watchdog.trip[0] == "over_force"
-        t_trip = station.watchdog.trip[2]
+        assert station.cell.fault is not None and station.cell.fault.kind == "over_force"
+        t_trip = station.cell.fault_time  # the watchdog's trip, latched in the cell process
         halted = fake.wait_for("halted", 2.0, after=t_trip - 0.05)
         assert halted["t"] - t_trip < 0.1
         assert "fault:over_force" in st.GetOutputPort("hardware.fault").Eval(ctx)

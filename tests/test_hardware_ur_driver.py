@@ -1,13 +1,18 @@
-"""UrDriver against the fake controller: guarded connect, set-up, and each injected fault."""
+"""UrDriver against the fake controller: guarded connect, set-up, and each injected fault.
+
+The faults that kill the link (``drop_link``, ``silent``) are tested through the cell process
+(test_hardware_cell_process.py): afterwards ur_rtde's destructors, which run when a driver
+in this process is closed, have segfaulted on the dead link (1 run in 4 of this file), which
+ends the whole test run; the cell process never runs them.
+"""
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
 import pytest
-from fakes.harness import FakeController, next_loopback, time_limit
+from fakes.harness import FakeController, next_loopback, servo_and_inject, time_limit
 
 from hardprobe.hardware.config import RobotConfig
 from hardprobe.hardware.faults import FaultError
@@ -83,54 +88,42 @@ def test_servo_j_moves_the_arm_and_limits_the_joint_speed(fake, driver):
         driver.servo_j([0.0] * 5, PERIOD)
 
 
-def _move_and_inject(fake: FakeController, driver: UrDriver, kind: str) -> tuple[float, dict]:
-    """Servos joint 0 at 0.2 rad/s, injects ``kind``, keeps commanding until the driver faults."""
-    q = np.array(Q0)
-    errors: list[FaultError] = []
-
-    def loop():
-        while True:
-            q[0] += 0.2 * PERIOD
-            try:
-                driver.servo_j(q, PERIOD)
-            except FaultError as e:
-                errors.append(e)
-                return
-            time.sleep(PERIOD)
-
-    with time_limit(20):
-        thread = threading.Thread(target=loop, daemon=True)
-        thread.start()
-        fake.wait_for("moving", 2.0)
-        time.sleep(0.2)
-        t_fault = fake.fault(kind)
-        halted = fake.wait_for("halted", 3.0, after=t_fault - 0.01)
-        thread.join(timeout=5.0)
-    assert errors, f"the driver did not fault on {kind}"
-    return halted["t"] - t_fault, errors[0]
+def test_a_burst_of_servo_commands_cannot_outrun_the_joint_speed(fake, driver):
+    """After a stall Drake's real-time simulator sends the missed commands back to back: each
+    step is limited by the wall-clock time since the previous one, so the targets the arm
+    chases stay within max_joint_speed of where it could be (sent per period, 60 commands of a
+    full pi-rad/s step would put the target 1.5 rad ahead)."""
+    with time_limit(10):
+        driver.servo_j(np.array(Q0), PERIOD)
+        time.sleep(PERIOD)
+        q = np.array(Q0)
+        t0 = time.monotonic()
+        for _ in range(60):
+            q[0] += np.pi * PERIOD
+            driver.servo_j(q, PERIOD)
+        burst = time.monotonic() - t0
+        time.sleep(0.3)
+        moved = driver.sample().q[0] - Q0[0]
+    assert moved <= np.pi * (burst + 2 * PERIOD) + 0.01, (moved, burst)
 
 
 @pytest.mark.parametrize(
     ("kind", "fault_name"),
     [
-        ("drop_link", "link_lost"),
-        ("silent", "stale_data"),
         ("stale", "stale_data"),
         ("protective_stop", "protective_stop"),
         ("emergency_stop", "emergency_stop"),
     ],
 )
 def test_each_fault_halts_the_arm_within_100_ms_and_is_named(fake, driver, kind, fault_name):
-    delay, error = _move_and_inject(fake, driver, kind)
+    delay, error = servo_and_inject(fake, driver, kind, Q0, PERIOD)
     assert delay < 0.1
+    assert error is not None, f"the driver did not fault on {kind}"
     assert error.kind == fault_name and fault_name in str(error)
     assert driver.fault is error
     with pytest.raises(FaultError):
         driver.servo_j(Q0, PERIOD)
-    if kind not in ("drop_link", "silent"):
-        assert fake.state()["unlock_requests"] == 0  # never unlocks a protective stop
-    if kind == "silent":
-        fake.send(cmd="clear")  # lets ur_rtde's blocked reader finish, so teardown is quick
+    assert fake.state()["unlock_requests"] == 0  # never unlocks a protective stop
 
 
 def test_a_requested_stop_halts_and_latches(fake, driver):

@@ -4,7 +4,8 @@ The fake controller owns one of these and feeds it the force the stylus ball fee
 virtual block at the fake arm's pose. The transmitter reports raw units:
 ``raw = sign * (force + noise) / newtons_per_raw + offset`` (counts or an ASCII value; the
 noise is Gaussian, ``noise_n`` N standard deviation, seeded),
-so the host must tare, scale and sign it exactly as for a real cell.
+so the host must tare, scale and sign it exactly as for a real cell. ``extra_force_n`` (N,
+default 0) is added to the force: an injected overload.
 
 ASCII: every line equal to ``query`` (e.g. ``READ``) is answered with ``"%+.4f\\r\\n" % raw``.
 Modbus RTU (function 3 or 4): the raw value, rounded to int32, is held big-endian (high word
@@ -58,6 +59,7 @@ class FakeLoadCell:
         self._emit = emit or (lambda _e: None)
         self._noise, self._rng = noise_n, np.random.default_rng(seed)
         self.silent = False
+        self.extra_force_n = 0.0
         self.answers = 0
         self._master, self._slave_fd = os.openpty()
         tty.setraw(self._slave_fd)
@@ -66,7 +68,11 @@ class FakeLoadCell:
         threading.Thread(target=self._serve, daemon=True).start()
 
     def raw(self) -> float:
-        force = self._force_n() + (self._rng.normal(0.0, self._noise) if self._noise else 0.0)
+        force = (
+            self._force_n()
+            + self.extra_force_n
+            + (self._rng.normal(0.0, self._noise) if self._noise else 0.0)
+        )
         return self._sign * force / self._scale + self._offset
 
     def _serve(self) -> None:

@@ -22,7 +22,9 @@ program when input int register 0 is not written for 1/min_frequency seconds.
 Control on stdin, one JSON object a line: ``{"cmd": "fault", "kind": K}`` with K in
 ``drop_link`` (close every socket and refuse connections), ``silent`` (sockets stay open,
 nothing is sent or read), ``protective_stop``, ``stale`` (timestamp and data freeze),
-``emergency_stop``, ``cell_silent``; ``{"cmd": "clear"}`` ends link faults;
+``emergency_stop``, ``cell_silent``, ``over_force`` (the load cell reads ``force_n`` N more,
+default 20 N: something pushes the stylus); an optional ``"delay"`` (s) injects it that much
+later (the ``fault`` event is stamped when it happens); ``{"cmd": "clear"}`` ends link faults;
 ``{"cmd": "state"}`` prints the state; ``{"cmd": "quit"}``.
 Events on stdout, one JSON object a line, stamped with ``time.monotonic()`` (system-wide on
 Linux, so the test process can compare times): ``ready``, ``connected``, ``program_started``,
@@ -33,6 +35,7 @@ Linux, so the test process can compare times): ``ready``, ``connected``, ``progr
 import argparse
 import contextlib
 import json
+import os
 import re
 import socket
 import struct
@@ -694,6 +697,40 @@ class Server:
                         self.ctrl.set_input(n, v)
 
 
+def _realtime(priority: int) -> str:
+    """Runs this process's threads (all created after this call) under SCHED_FIFO at
+    ``priority``: the fake stands for a controller and a transmitter with their own CPUs, so
+    the test's load (the session's BLAS threads, other jobs on two cores) must not stall it.
+    Returns "" or why it could not."""
+    if priority <= 0:
+        return "disabled"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as e:
+        return str(e)
+    return ""
+
+
+def _inject(ctrl, server, cell, kind: str, msg: dict) -> None:
+    emit("fault", kind=kind, q=ctrl.q)
+    if kind == "drop_link":
+        server.drop_link()
+    elif kind == "silent":
+        server.silent = True
+    elif kind == "stale":
+        server.stale = True
+    elif kind == "protective_stop":
+        ctrl.protective_stop("injected")
+    elif kind == "emergency_stop":
+        ctrl.emergency_stop()
+    elif kind == "cell_silent" and cell:
+        cell.silent = True
+    elif kind == "over_force" and cell:
+        cell.extra_force_n = float(msg.get("force_n", 20.0))
+    else:
+        emit("error", message=f"unknown fault {kind!r}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--host", required=True, help="loopback address 127.0.0.x")
@@ -707,7 +744,9 @@ def main() -> None:
     ap.add_argument("--cell-register", type=int, default=0)
     ap.add_argument("--cell-noise-n", type=float, default=0.0, help="force noise std (N)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fifo-priority", type=int, default=0, help="SCHED_FIFO priority, 0: off")
     args = ap.parse_args()
+    realtime = _realtime(args.fifo_priority)
     if not args.host.startswith("127."):
         raise SystemExit("the fake controller only binds loopback addresses (127.x.x.x)")
     ctrl = Controller(np.array(json.loads(args.q0)), json.loads(args.block) if args.block else None)
@@ -738,7 +777,7 @@ def main() -> None:
             ctrl.tick()
 
     threading.Thread(target=robot_loop, daemon=True).start()
-    emit("ready", host=args.host, cell_port=cell.port if cell else None)
+    emit("ready", host=args.host, cell_port=cell.port if cell else None, realtime=realtime)
     for line in sys.stdin:
         msg = json.loads(line)
         cmd = msg.get("cmd")
@@ -765,22 +804,11 @@ def main() -> None:
                 cell.silent = False
             emit("cleared")
         elif cmd == "fault":
-            kind = msg["kind"]
-            emit("fault", kind=kind, q=ctrl.q)
-            if kind == "drop_link":
-                server.drop_link()
-            elif kind == "silent":
-                server.silent = True
-            elif kind == "stale":
-                server.stale = True
-            elif kind == "protective_stop":
-                ctrl.protective_stop("injected")
-            elif kind == "emergency_stop":
-                ctrl.emergency_stop()
-            elif kind == "cell_silent" and cell:
-                cell.silent = True
+            injection = (ctrl, server, cell, msg["kind"], msg)
+            if msg.get("delay"):
+                threading.Timer(float(msg["delay"]), _inject, injection).start()
             else:
-                emit("error", message=f"unknown fault {kind!r}")
+                _inject(*injection)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,352 @@
+"""The cell process (hardware/cell_process.py) against the fake controller and load cell.
+
+Default timings throughout (cell.yaml: 20 Hz controller watchdog, 0.05 s stale timeout and
+load-cell read timeout, 0.1 s force-sample age). What it must survive: the Drake process
+holding the GIL for 1.5 s (the session's planner and IK hold it for up to ~1.3 s); what it must
+catch: an overload during such a stall, the parent dying, itself dying.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fakes.harness import (
+    FakeController,
+    next_loopback,
+    servo_and_inject,
+    servo_until_fault,
+    time_limit,
+)
+
+from hardprobe.hardware.cell_process import CellProcess
+from hardprobe.hardware.config import HardwareConfig, LoadCellHardwareConfig, RobotConfig
+from hardprobe.hardware.faults import FaultError
+from hardprobe.hardware.shared_state import SharedState
+
+#: Real-time tests: the fakes and the cell process run on wall-clock deadlines on two cores
+#: shared with other work. A failure is re-run up to twice; three in a row fail the suite.
+pytestmark = pytest.mark.flaky(reruns=2)
+
+Q0 = [0.0, -1.9, 1.9, -1.571, -1.571, 0.0]
+PERIOD = 0.008
+
+
+def _config(host: str, cell_port: str, **robot) -> HardwareConfig:
+    return HardwareConfig(
+        robot=RobotConfig(ip=host, **robot),
+        load_cell=LoadCellHardwareConfig(port=cell_port, protocol="ascii", sign=-1.0),
+    )
+
+
+@pytest.fixture
+def fake():
+    f = FakeController(q0=Q0, load_cell="ascii")
+    yield f
+    f.close()
+
+
+@pytest.fixture
+def cell(fake):
+    c = CellProcess(_config(fake.host, fake.cell_port))
+    with time_limit(30):
+        c.start()
+    yield c
+    c.close()
+
+
+def _servo(cell: CellProcess, q: np.ndarray, steps: int, speed: float = 0.2) -> None:
+    """Moves joint 0 at ``speed`` rad/s for ``steps`` control periods."""
+    for _ in range(steps):
+        q[0] += speed * PERIOD
+        cell.servo_j(q, PERIOD)
+        time.sleep(PERIOD)
+
+
+def _hold_gil(seconds: float) -> float:
+    """Holds this process's GIL for ``seconds`` (a pure-Python loop with the switch interval
+    raised past it, as a long C++ IK call or a Cholesky holding the GIL would); returns the
+    longest gap (s) a 1 ms ticker thread of this process saw, proof that nothing else ran."""
+    ticks: list[float] = []
+    done = threading.Event()
+
+    def tick():
+        while not done.is_set():
+            ticks.append(time.monotonic())
+            time.sleep(0.001)
+
+    ticker = threading.Thread(target=tick, daemon=True)
+    ticker.start()
+    time.sleep(0.05)
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(seconds + 1.0)
+    try:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            pass
+    finally:
+        sys.setswitchinterval(old)
+    time.sleep(0.05)
+    done.set()
+    ticker.join()
+    return float(np.max(np.diff(ticks)))
+
+
+def test_the_child_runs_the_devices_under_sched_fifo(fake, cell):
+    if fake.realtime:
+        pytest.skip(f"this machine grants no SCHED_FIFO: {fake.realtime}")
+    assert cell.scheduling == ""  # the cell process got it too
+    assert os.sched_getscheduler(cell.pid) == os.SCHED_FIFO
+    sample = cell.sample()
+    np.testing.assert_allclose(sample.q, Q0, atol=1e-12)
+    assert time.monotonic() - sample.host_time < 0.05  # published at 500 Hz
+    assert abs(cell.force().force_n) < 1e-3  # tared, stylus free
+
+
+def test_a_parent_stall_does_not_fault_and_the_watchdog_still_trips_within_it(fake, cell):
+    q = np.array(Q0)
+    with time_limit(30):
+        _servo(cell, q, 40)
+        assert _hold_gil(1.5) > 1.4  # the stall really stopped every thread of this process
+        assert cell.fault is None, cell.fault
+        _servo(cell, q, 25)  # servoing goes on where it was
+        sample = cell.sample()
+        assert time.monotonic() - sample.host_time < 0.05
+        assert sample.q[0] == pytest.approx(q[0], abs=0.01)
+        # an overload 0.5 s into a second stall: the child's watchdog sees it, alone
+        fake.send(cmd="fault", kind="over_force", delay=0.5)
+        assert _hold_gil(1.5) > 1.4
+        injected = fake.wait_for("fault", 5.0, where=lambda e: e["kind"] == "over_force")["t"]
+        stopj = fake.wait_for("command", 2.0, where=lambda e: e["name"] == "stopj", after=injected)
+    assert cell.fault is not None and cell.fault.kind == "over_force"
+    assert "20." in cell.fault.detail  # the injected 20 N
+    trip = cell.fault_time - injected
+    print(
+        f"over-force tripped {trip * 1e3:.0f} ms, stopJ sent {1e3 * (stopj['t'] - injected):.0f} ms"
+    )
+    assert 0 < trip < 0.1 and stopj["t"] - injected < 0.1
+    assert fake.named("watchdog") == []  # the controller watchdog was kicked all along
+    with pytest.raises(FaultError, match="over_force"):
+        cell.servo_j(q, PERIOD)
+
+
+PARENT = textwrap.dedent(
+    """
+    import sys, time
+    import numpy as np
+    from hardprobe.hardware.cell_process import CellProcess
+    from hardprobe.hardware.config import HardwareConfig, LoadCellHardwareConfig, RobotConfig
+
+    def main():
+        host, port = sys.argv[1], sys.argv[2]
+        cell = CellProcess(HardwareConfig(
+            robot=RobotConfig(ip=host),
+            load_cell=LoadCellHardwareConfig(port=port, protocol="ascii", sign=-1.0)))
+        cell.start()
+        print(cell.pid, flush=True)
+        q = cell.sample().q.copy()
+        while True:
+            q[0] += 0.2 * 0.008
+            cell.servo_j(q, 0.008)
+            time.sleep(0.008)
+
+    if __name__ == "__main__":
+        main()
+    """
+)
+
+
+def _exited(pid: int) -> bool:
+    stat = Path(f"/proc/{pid}/stat")
+    return not stat.exists() or stat.read_text().rsplit(")", 1)[1].split()[0] == "Z"
+
+
+def test_the_parent_dying_stops_the_arm_and_ends_the_child(fake, tmp_path):
+    script = tmp_path / "parent.py"
+    script.write_text(PARENT)
+    parent = subprocess.Popen(
+        [sys.executable, str(script), fake.host, fake.cell_port],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        with time_limit(30):
+            child = int(parent.stdout.readline())
+            fake.wait_for("moving", 5.0)
+            time.sleep(0.3)
+            t_kill = time.monotonic()
+            parent.kill()
+            stopj = fake.wait_for(
+                "command", 2.0, where=lambda e: e["name"] == "stopj", after=t_kill
+            )
+            halted = fake.wait_for("halted", 2.0, after=t_kill)
+            deadline = time.monotonic() + 5.0
+            while not _exited(child) and time.monotonic() < deadline:
+                time.sleep(0.05)
+    finally:
+        parent.kill()
+        parent.wait(timeout=5)
+    print(
+        f"stopJ {1e3 * (stopj['t'] - t_kill):.0f} ms, halted {1e3 * (halted['t'] - t_kill):.0f} ms"
+    )
+    assert stopj["t"] - t_kill < 0.1
+    # left alone the arm would coast into its last target for ~150 ms (servoJ's 8 ms lag)
+    assert halted["t"] - t_kill < 0.1
+    assert _exited(child)
+
+
+def test_the_child_dying_is_reported_and_the_parent_halts_the_arm(fake, cell):
+    errors: list[FaultError] = []
+    with time_limit(20):
+        thread = servo_until_fault(cell, np.array(Q0), errors, PERIOD)
+        fake.wait_for("moving", 2.0)
+        time.sleep(0.2)
+        t_kill = time.monotonic()
+        os.kill(cell.pid, signal.SIGKILL)  # as a crash inside ur_rtde would: no clean-up
+        stop = fake.wait_for("dashboard", 2.0, where=lambda e: e["command"] == "stop", after=t_kill)
+        halted = fake.wait_for("halted", 2.0, after=t_kill)
+        thread.join(timeout=5.0)
+    ms = {k: round(1e3 * (e["t"] - t_kill)) for k, e in (("stop", stop), ("halted", halted))}
+    print(f"dashboard stop {ms['stop']} ms, halted {ms['halted']} ms after the kill")
+    assert stop["t"] - t_kill < 0.1 and halted["t"] - t_kill < 0.1
+    assert cell.fault.kind == "cell_process_died" and "SIGKILL" in cell.fault.detail
+    assert errors and errors[0].kind == "cell_process_died"
+    with pytest.raises(FaultError, match="cell_process_died"):
+        cell.sample()
+    assert cell.exit_code == -signal.SIGKILL
+
+
+def test_a_hung_child_is_reported_and_the_parent_halts_the_arm(fake, cell):
+    """SIGSTOP freezes the child (as a deadlock would): it publishes nothing, so the parent's
+    next read after HUNG_LIMIT latches ``cell_process_hung`` and sends the dashboard stop."""
+    from hardprobe.hardware.cell_process import HUNG_LIMIT
+
+    errors: list[FaultError] = []
+    with time_limit(20):
+        thread = servo_until_fault(cell, np.array(Q0), errors, PERIOD)
+        fake.wait_for("moving", 2.0)
+        os.kill(cell.pid, signal.SIGSTOP)
+        t_stop = time.monotonic()
+        try:
+            while time.monotonic() - t_stop < HUNG_LIMIT + 1.0:
+                try:
+                    cell.sample()
+                except FaultError:
+                    break
+                time.sleep(0.01)
+            stop = fake.wait_for("dashboard", 2.0, where=lambda e: e["command"] == "stop")
+            halted = fake.wait_for("halted", 2.0, after=t_stop)
+        finally:
+            os.kill(cell.pid, signal.SIGCONT)
+        thread.join(timeout=5.0)
+    assert cell.fault.kind == "cell_process_hung"
+    assert HUNG_LIMIT <= stop["t"] - t_stop < HUNG_LIMIT + 0.2
+    assert halted["t"] - t_stop < HUNG_LIMIT + 0.2
+    assert errors and errors[0].kind == "cell_process_hung"
+
+
+@pytest.mark.parametrize(("kind", "name"), [("drop_link", "link_lost"), ("silent", "stale_data")])
+def test_a_dead_link_halts_the_arm_within_100_ms_and_is_named(fake, cell, kind, name):
+    delay, error = servo_and_inject(fake, cell, kind, Q0, PERIOD)
+    print(f"{kind}: {cell.fault.kind}, halted {1e3 * delay:.0f} ms after it")
+    assert delay < 0.1
+    assert error is not None and error.kind == name and cell.fault.kind == name
+    if kind == "silent":
+        fake.send(cmd="clear")
+    cell.close()
+    assert cell.exit_code == 0  # ended by itself, ur_rtde's destructors skipped
+
+
+def test_a_requested_stop_halts_and_latches(fake, cell):
+    q = np.array(Q0)
+    with time_limit(10):
+        _servo(cell, q, 40, speed=0.4)
+        t0 = time.monotonic()
+        cell.stop("user_stop", "stopped by the operator")
+        halted = fake.wait_for("halted", 2.0, after=t0 - 0.01)
+        while cell.fault is None and time.monotonic() - t0 < 1.0:
+            time.sleep(0.005)
+    assert halted["t"] - t0 < 0.1
+    assert cell.fault.kind == "user_stop" and cell.fault_time >= t0
+    assert [e["name"] for e in fake.named("command")][-2:] == ["servo_stop", "stopj"]
+
+
+def _silent(fake):
+    fake.fault("silent")
+    return fake.host, fake.cell_port, {"connect_timeout": 1.0}
+
+
+def _silent_cell(fake):
+    fake.fault("cell_silent")
+    return fake.host, fake.cell_port, {}
+
+
+STARTUP_ERRORS = {
+    "closed port": (lambda f: (next_loopback(), "/dev/null", {}), ConnectionError,
+                    r"dashboard port 29999.*robot ip"),
+    "malformed ip": (lambda f: ("192.168.1", "/dev/null", {}), ValueError, "not an IPv4"),
+    "silent peer": (_silent, ConnectionError, "did not answer within 1.0 s"),
+    "missing serial port": (lambda f: (f.host, "/dev/does-not-exist", {}), ConnectionError,
+                            "cannot open the load cell port"),
+    "tare failure": (_silent_cell, FaultError, "cell_timeout"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", list(STARTUP_ERRORS))
+def test_start_up_errors_come_back_as_they_are_raised_in_the_child(fake, case):
+    setup, error, message = STARTUP_ERRORS[case]
+    host, port, robot = setup(fake)
+    cell = CellProcess(_config(host, port, **robot))
+    t0 = time.monotonic()
+    with time_limit(20), pytest.raises(error, match=message):
+        cell.start()
+    assert time.monotonic() - t0 < 5.0
+    assert cell.exit_code == 0  # the child ended by itself after reporting
+    if case == "silent peer":
+        fake.send(cmd="clear")
+
+
+def _write_records(shared: SharedState, count: int) -> None:
+    """Child: writes robot records whose 16 values all equal the record number."""
+    from hardprobe.hardware.ur_driver import RobotSample
+
+    for k in range(1, count + 1):
+        v = float(k)
+        shared.write_sample(RobotSample(v, v, np.full(6, v), np.full(6, v), k, k))
+
+
+def test_the_seqlock_never_hands_out_a_torn_record():
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    shared = SharedState.allocate(ctx)
+    assert shared.read_sample() is None and shared.read_fault() is None  # nothing written yet
+    writer = ctx.Process(target=_write_records, args=(shared, 300_000))
+    writer.start()
+    seen, torn = 0, 0
+    with time_limit(60):
+        while writer.is_alive() or seen == 0:
+            s = shared.read_sample()
+            if s is None:
+                continue
+            values = [s.host_time, s.timestamp, *s.q, *s.qd, s.safety_status_bits]
+            torn += len(set(values)) != 1
+            seen += 1
+        writer.join()
+    assert seen > 1000 and torn == 0
+    assert shared.read_sample().host_time == 300_000.0
+    shared.write_fault(FaultError("over_force", "|9.50 N| exceeds the 9.00 N limit"), 12.5)
+    fault, t = shared.read_fault()
+    assert (fault.kind, fault.detail, t) == (
+        "over_force",
+        "|9.50 N| exceeds the 9.00 N limit",
+        12.5,
+    )
