@@ -35,12 +35,7 @@ def _cmd_cell(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     scenario.object.name = args.object
-    meshcat = None
-    if args.meshcat:
-        from pydrake.geometry import Meshcat, MeshcatParams
-
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
-        print(f"Meshcat: {meshcat.web_url()}")
+    meshcat = _open_meshcat(args.meshcat)
     t0 = time.perf_counter()
     station = make_station(scenario, meshcat)
     context = station.CreateDefaultContext()
@@ -169,12 +164,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             raise ValueError(f"{out} already holds a session; use --resume {out} or another --out")
         saved = {key: options[key] for key in SESSION_KEYS}
         (out / "session.json").write_text(json.dumps(saved, indent=2) + "\n")
-    meshcat = None
-    if args.meshcat or args.record:
-        from pydrake.geometry import Meshcat, MeshcatParams
-
-        meshcat = Meshcat(MeshcatParams(host="localhost"))
-        print(f"Meshcat: {meshcat.web_url()}")
+    meshcat = _open_meshcat(args.meshcat or args.record)
     print(
         f"hardprobe simulate: {name}, {config.num1} + {config.num2} probes, "
         f"strategy {config.strategy}, seed {config.seed} -> {out}"
@@ -272,7 +262,8 @@ def _dry_run(scenario, config, samples: int) -> int:
     """Connects, reads joints, force and one cloud, then checks standoff reachability by IK.
 
     The station's command input stays unconnected, so no command is ever sent; the station is
-    closed before the (long, GIL-holding) planning so its watchdogs are not starved meanwhile.
+    closed (its cell process ended, the arm's script stopped) before the reachability check,
+    which needs nothing more from the cell.
     """
     import numpy as np
     from pydrake.systems.analysis import Simulator
@@ -331,7 +322,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ValueError(f"{out} already holds a session; use --resume {out} or another --out")
         if not args.yes:
             _confirm_motion(scenario)
-        return _run_on_cell(scenario, config, out, options, bool(args.resume), args.no_progress)
+        meshcat = _open_meshcat(args.meshcat)
+        return _run_on_cell(
+            scenario, config, out, options, bool(args.resume), args.no_progress, meshcat
+        )
     except OSError as error:  # connection, serial port or camera: one line, no traceback
         if isinstance(error, FileNotFoundError):
             raise
@@ -339,8 +333,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 2
 
 
-def _run_on_cell(scenario, config, out, options: dict, resume: bool, no_progress: bool) -> int:
-    """Runs the session Diagram on the hardware station, which is closed whatever happens."""
+def _open_meshcat(wanted: bool):
+    """A Meshcat server on localhost (its URL printed), or None."""
+    if not wanted:
+        return None
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    meshcat = Meshcat(MeshcatParams(host="localhost"))
+    print(f"Meshcat: {meshcat.web_url()}")
+    return meshcat
+
+
+def _run_on_cell(
+    scenario, config, out, options: dict, resume: bool, no_progress: bool, meshcat=None
+) -> int:
+    """Runs the session Diagram on the hardware station, which is closed whatever happens;
+    with ``meshcat`` the arm is drawn from its measured joints, with the cloud and the map."""
     import json
 
     from hardprobe.hardware.station import make_hardware_station
@@ -365,6 +373,7 @@ def _run_on_cell(scenario, config, out, options: dict, resume: bool, no_progress
             resume=resume,
             progress=not no_progress,
             station=connect,
+            meshcat=meshcat,
         )
     finally:
         for station in stations:
@@ -523,6 +532,11 @@ def _add_run_parser(sub) -> None:
     )
     run.add_argument(
         "--yes", action="store_true", help="do not ask for confirmation before moving the arm"
+    )
+    run.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="show the arm (from its measured joints), the cloud and the map in Meshcat",
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.set_defaults(run=_cmd_run)
