@@ -58,6 +58,8 @@ from hardprobe.hardware.ur_driver import (
 
 #: The child's publish period (s): the robot's RTDE rate, 500 Hz.
 PUBLISH_PERIOD = 0.002
+#: Most commands the child takes from the pipe per cycle.
+MAX_BATCH = 1000
 #: Spawning the child and importing numpy and ur_rtde, on top of the connect time limits (s).
 SPAWN_ALLOWANCE = 10.0
 #: How long ``close`` waits for the child to stop the script and disconnect (s).
@@ -147,20 +149,37 @@ def _command_loop(conn, shared, driver: UrDriver, cell: LoadCell, parent_pid, te
             driver.stop("terminated", "the cell process got SIGTERM")
             return
         try:
-            message = conn.recv() if conn.poll(PUBLISH_PERIOD) else None
+            messages = _pending(conn)
         except (EOFError, OSError):
             driver.stop("parent_died", "the Drake process closed the cell pipe (it exited)")
             return
-        if message is not None:
-            command = message[0]
-            if command == "close":
+        servo = None
+        for message in messages:
+            if message[0] == "close":
                 return
-            if command == "servo":
-                with contextlib.suppress(FaultError):  # published; the parent raises it
-                    driver.servo_j(np.array(message[1]), message[2])
-            elif command == "stop":
+            if message[0] == "servo":
+                servo = message
+            elif message[0] == "stop":
                 driver.stop(message[1], message[2])
+        if servo is not None:
+            with contextlib.suppress(FaultError):  # published; the parent raises it
+                driver.servo_j(np.array(servo[1]), servo[2])
         _publish(shared, driver, cell)
+
+
+def _pending(conn) -> list[tuple]:
+    """The commands waiting on the pipe, at most MAX_BATCH (after waiting up to PUBLISH_PERIOD
+    for the first).
+
+    Only the newest servo target of a batch is sent: after a stall the parent catches up with
+    a burst of them, and the child sends at most one servoJ per cycle instead of the whole burst
+    through ur_rtde while its supervisor and cell poll wait."""
+    messages = []
+    timeout = PUBLISH_PERIOD
+    while len(messages) < MAX_BATCH and conn.poll(timeout):
+        messages.append(conn.recv())
+        timeout = 0.0
+    return messages
 
 
 class CellProcess:

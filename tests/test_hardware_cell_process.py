@@ -8,6 +8,7 @@ catch: an overload during such a stall, the parent dying, itself dying.
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 import signal
 import subprocess
@@ -27,10 +28,11 @@ from fakes.harness import (
     time_limit,
 )
 
-from hardprobe.hardware.cell_process import CellProcess
+from hardprobe.hardware.cell_process import CellProcess, _command_loop
 from hardprobe.hardware.config import HardwareConfig, LoadCellHardwareConfig, RobotConfig
 from hardprobe.hardware.faults import FaultError
 from hardprobe.hardware.shared_state import SharedState
+from hardprobe.hardware.ur_driver import RobotSample
 
 #: Real-time tests: the fakes and the cell process run on wall-clock deadlines on two cores
 #: shared with other work. A failure is re-run up to twice; three in a row fail the suite.
@@ -142,7 +144,7 @@ PARENT = textwrap.dedent(
     """
     import sys, time
     import numpy as np
-    from hardprobe.hardware.cell_process import CellProcess
+    from hardprobe.hardware.cell_process import CellProcess, _command_loop
     from hardprobe.hardware.config import HardwareConfig, LoadCellHardwareConfig, RobotConfig
 
     def main():
@@ -248,7 +250,8 @@ def test_a_hung_child_is_reported_and_the_parent_halts_the_arm(fake, cell):
             os.kill(cell.pid, signal.SIGCONT)
         thread.join(timeout=5.0)
     assert cell.fault.kind == "cell_process_hung"
-    assert HUNG_LIMIT <= stop["t"] - t_stop < HUNG_LIMIT + 0.2
+    # The age counts from the child's last sample, up to one publish period before the SIGSTOP.
+    assert HUNG_LIMIT - 0.01 <= stop["t"] - t_stop < HUNG_LIMIT + 0.2
     assert halted["t"] - t_stop < HUNG_LIMIT + 0.2
     assert errors and errors[0].kind == "cell_process_hung"
 
@@ -350,3 +353,45 @@ def test_the_seqlock_never_hands_out_a_torn_record():
         "|9.50 N| exceeds the 9.00 N limit",
         12.5,
     )
+
+
+class _RecordingDriver:
+    """Stands in for UrDriver in the child's command loop: records the targets it is sent."""
+
+    def __init__(self) -> None:
+        self.targets: list[np.ndarray] = []
+        self.stops: list[str] = []
+
+    def sample(self) -> RobotSample:
+        return RobotSample(time.monotonic(), 0.0, np.array(Q0), np.zeros(6), 0, 2)
+
+    def servo_j(self, q, period: float) -> None:
+        self.targets.append(np.array(q))
+
+    def stop(self, kind: str, message: str) -> None:
+        self.stops.append(kind)
+
+
+class _NoCell:
+    def peek(self):
+        return None
+
+
+def test_a_burst_of_servo_commands_is_sent_as_its_newest_target():
+    """Drake's real-time catch-up after a stall sends many servo targets at once: the child's
+    loop sends the newest of those waiting, once, and still runs a stop among them."""
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe()
+    for k in range(200):  # ~30 kB: within the pipe's buffer, so no reader is needed yet
+        parent.send(("servo", [float(k)] + Q0[1:], PERIOD))
+    parent.send(("stop", "user", "stopped by the test"))
+    closer = threading.Timer(0.2, parent.send, args=(("close",),))
+    closer.start()
+    driver = _RecordingDriver()
+    with time_limit(10):
+        _command_loop(
+            child, SharedState.allocate(ctx), driver, _NoCell(), os.getppid(), threading.Event()
+        )
+    closer.join()
+    assert driver.stops == ["user"]
+    assert [q[0] for q in driver.targets] == [199.0]
