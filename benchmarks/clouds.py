@@ -2,8 +2,9 @@
 
 The station (default scenario, the object at the table centre, camera noise seeded by
 ``seed``) and :class:`~hardprobe.systems.object_cloud_camera.ObjectCloudCamera` run for a
-few milliseconds, exactly as in a session (``tests/test_object_cloud_camera.py``). The cloud
-is cached under ``cache_dir`` keyed by object file contents, seed and the scenario.
+few milliseconds, exactly as in a session
+(:func:`hardprobe.station.capture.capture_object_cloud`). The cloud is cached under
+``cache_dir`` keyed by object file contents, seed and the scenario.
 """
 
 from __future__ import annotations
@@ -57,27 +58,12 @@ def capture_cloud(name: str, seed: int, cache_dir: Path | None = None) -> RawClo
 
 
 def _render(data: str) -> RawCloud:
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-
     from hardprobe.perception import SegmentationConfig
-    from hardprobe.station import load_scenario, make_station
+    from hardprobe.station import load_scenario
+    from hardprobe.station.capture import capture_object_cloud
     from hardprobe.station.session import camera_position
-    from hardprobe.systems.object_cloud_camera import ObjectCloudCamera
 
     scenario = load_scenario(data=data)
-    builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", make_station(scenario))
     config = SegmentationConfig(camera_position=camera_position(scenario))
-    camera = builder.AddNamedSystem("camera", ObjectCloudCamera(config))
-    builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())
-    builder.ExportInput(station.GetInputPort("ur5e.position"), "ur5e.position")
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    diagram.GetInputPort("ur5e.position").FixValue(context, scenario.arm.initial_q)
-    simulator.AdvanceTo(CAPTURE_TIME)
-    cloud = camera.get_output_port().Eval(camera.GetMyContextFromRoot(context))
-    if cloud is None:
-        raise RuntimeError(f"the camera system captured nothing by t = {CAPTURE_TIME} s")
+    cloud = capture_object_cloud(scenario, config, until=CAPTURE_TIME)
     return RawCloud(np.asarray(cloud.points, float), np.asarray(cloud.normals, float))

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from hardprobe.catalogue import CATALOGUE
 from hardprobe.perception import SegmentationConfig
 from hardprobe.station import load_scenario, make_station
+from hardprobe.station.capture import capture_object_cloud
 from hardprobe.station.objects import add_object
 from hardprobe.station.scenario import ObjectConfig
 from hardprobe.station.sim_station import camera_pose
@@ -22,22 +22,15 @@ def capture(name: str, noise: bool, voxel_size: float | None = 0.002):
     scenario = load_scenario(
         data=f"object: {{name: {name}}}\ncamera: {{noise: {{enabled: {str(noise).lower()}}}}}"
     )
-    builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", make_station(scenario))
     config = SegmentationConfig(
         camera_position=tuple(scenario.camera.position), voxel_size=voxel_size
     )
-    camera = builder.AddNamedSystem("camera", ObjectCloudCamera(config))
-    builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())
-    builder.ExportInput(station.GetInputPort("ur5e.position"), "ur5e.position")
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    diagram.GetInputPort("ur5e.position").FixValue(context, scenario.arm.initial_q)
-    camera_context = camera.GetMyContextFromRoot(context)
-    assert camera.get_output_port().Eval(camera_context) is None
-    simulator.AdvanceTo(0.03)
-    return scenario, camera.get_output_port().Eval(camera_context)
+    return scenario, capture_object_cloud(scenario, config, until=0.03)
+
+
+def test_the_camera_system_has_no_cloud_before_its_capture():
+    camera = ObjectCloudCamera(SegmentationConfig())
+    assert camera.get_output_port().Eval(camera.CreateDefaultContext()) is None
 
 
 def true_aabb(name: str):
