@@ -48,26 +48,17 @@ def check_session_folder(folder, expected_probes: int) -> list[dict]:
     return records
 
 
+def simulate_argv(block, out, num1: int, num2: int, *extra: str) -> list[str]:
+    """``hardprobe simulate`` arguments for a block session into ``out``, no progress bar."""
+    counts = ["--num1", str(num1), "--num2", str(num2)]
+    return ["simulate", "--object", str(block), *counts, "--out", str(out), "--no-progress", *extra]
+
+
 @pytest.mark.slow
 def test_simulate_a_user_written_object(tmp_path, write_block, capsys):
     block = write_block(size=BLOCK, modulus=300e3, name="user_block")
     out = tmp_path / "session"
-    code = main(
-        [
-            "simulate",
-            "--object",
-            str(block),
-            "--num1",
-            "2",
-            "--num2",
-            "2",
-            "--seed",
-            "1",
-            "--out",
-            str(out),
-            "--no-progress",
-        ]
-    )
+    code = main(simulate_argv(block, out, 2, 2, "--seed", "1"))
     assert code == 0
     records = check_session_folder(out, 4)
     ok = [r for r in records if r["status"] == "ok"]
@@ -93,21 +84,7 @@ def test_bad_arguments_fail_with_one_line(tmp_path, capsys):
 def test_a_killed_session_resumes_to_the_same_totals(tmp_path, write_block):
     block = write_block(size=BLOCK, modulus=300e3, name="kill_block")
     out = tmp_path / "killed"
-    command = [
-        sys.executable,
-        "-m",
-        "hardprobe.cli",
-        "simulate",
-        "--object",
-        str(block),
-        "--num1",
-        "2",
-        "--num2",
-        "2",
-        "--out",
-        str(out),
-        "--no-progress",
-    ]
+    command = [sys.executable, "-m", "hardprobe.cli", *simulate_argv(block, out, 2, 2)]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     log = out / "probes.jsonl"
     deadline = time.monotonic() + 300
@@ -143,8 +120,7 @@ def test_resuming_after_a_fault_probes_the_faulted_target_again(tmp_path, write_
     set aside into ``faults.jsonl`` on resume, and its target is probed again as the same index."""
     block = write_block(size=BLOCK, modulus=300e3, name="fault_block")
     out = tmp_path / "faulted"
-    options = ["--object", str(block), "--num1", "2", "--num2", "0", "--no-progress"]
-    assert main(["simulate", *options, "--out", str(out)]) == 0
+    assert main(simulate_argv(block, out, 2, 0)) == 0
     done = [json.loads(line) for line in (out / "probes.jsonl").read_text().splitlines()]
     faulted = {
         **done[1],
