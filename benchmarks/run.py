@@ -30,20 +30,17 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
-import math
-import multiprocessing
 import os
 import platform
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 import scipy
 import sklearn
 
-from benchmarks import report
+from benchmarks import report, sweep
 from benchmarks.exploration import Job, run_job
 from benchmarks.raster import raster_section
 from benchmarks.speed import estimated_robot_time, read_session
@@ -54,6 +51,8 @@ from hardprobe.planning import STRATEGIES
 from hardprobe.probing.protocol import ProbeProtocol
 
 ROOT = Path(__file__).resolve().parent.parent
+#: The folders whose files a result depends on (:func:`job_folder`).
+CODE_FOLDERS = ("core", "models", "systems", "station", "benchmarks")
 #: Settings of the two presets; command-line options override them.
 PRESETS = {
     "quick": {
@@ -92,7 +91,20 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--raster", type=Path, help="a dense raster CSV (x_m,y_m,reading)")
     parser.add_argument("--raster-num1", type=int, default=5, help="raster GP1 probes (5)")
     parser.add_argument("--raster-num2", type=int, default=35, help="raster GP2 probes (35)")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="processes")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        help="jobs at once (default: every core here, or every CPU of the --address cluster)",
+    )
+    parser.add_argument(
+        "--address", help="HOST:PORT of a running Ray cluster to send the jobs to (ray start)"
+    )
+    parser.add_argument(
+        "--backend",
+        choices=("auto", "ray", "processes"),
+        default="auto",
+        help="auto (default): Ray when installed, else local processes",
+    )
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     parser.add_argument("--cache", type=Path, default=ROOT / "benchmarks" / "cache")
     parser.add_argument("--markdown", type=Path, default=ROOT / "BENCHMARKS.md")
@@ -113,8 +125,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         parser.error("--seeds must be >= 1 and --num1/--num2 >= 0")
     if settings["num1"] + settings["num2"] < 1:
         parser.error("--num1 + --num2 must be at least 1")
-    if not settings["spacing"] > 0 or args.jobs < 1:
-        parser.error("--spacing must be > 0 and --jobs >= 1")
+    if not settings["spacing"] > 0:
+        parser.error("--spacing must be > 0")
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.address is not None and args.backend == "processes":
+        parser.error("--address needs the Ray backend (--backend ray or auto)")
     if args.session is not None and not (args.session / "summary.json").is_file():
         parser.error(f"--session {args.session}: no summary.json there")
     if args.raster is not None and not args.raster.is_file():
@@ -138,40 +154,94 @@ def _truth(name: str, settings: dict, cache: Path, max_points: int | None) -> Ev
     return evaluation_set(name, settings["spacing"], cache, max_points=max_points)
 
 
-def _run_job(job_and_truth: tuple[Job, EvaluationSet]) -> dict:
-    return run_job(*job_and_truth)
+def explore(job: Job, truth: EvaluationSet) -> dict:
+    """One exploration task (one object, seed and strategy): its record, with the
+    run-dependent times under ``sweep.TIMING``."""
+    record = run_job(job, truth)
+    (strategy,) = job.strategies
+    timing = {k: record.pop(k) for k in ("cloud_time_s", "planner_setup_s", "job_wall_s")}
+    timing["step_s"] = record["strategies"][strategy].pop("step_s")
+    return {**record, sweep.TIMING: timing}
 
 
-def compute(args: argparse.Namespace) -> tuple[dict[str, EvaluationSet], list[dict]]:
-    """The evaluation sets and the job records, in ``args.jobs`` processes."""
+def job_folder(args: argparse.Namespace) -> Path:
+    """Where the exploration results of these settings and this code are kept: a re-run of
+    the same command finds them; other settings or an edited source file use a new folder."""
+    keys = ("num1", "num2", "spacing")
+    params = {k: args.settings[k] for k in keys} | {"max_eval_points": args.max_eval_points}
+    code = sweep.code_digest(ROOT, CODE_FOLDERS)
+    return args.out / "jobs" / f"{code}-{sweep.digest(params)}"
+
+
+def merge_records(results: dict[tuple[str, int, str], dict], names, seeds, strategies):
+    """The per-(object, seed) records of :func:`benchmarks.exploration.run_job`'s shape from
+    the per-strategy results, in a fixed order (objects, then seeds)."""
+    records = []
+    for name in names:
+        for seed in seeds:
+            parts = [results[name, seed, s] for s in strategies]
+            record = {k: v for k, v in parts[0].items() if k not in ("strategies", sweep.TIMING)}
+            record["strategies"] = {}
+            for s, part in zip(strategies, parts, strict=True):
+                timing = part[sweep.TIMING]
+                record["strategies"][s] = {**part["strategies"][s], "step_s": timing["step_s"]}
+            record["planner_setup_s"] = float(
+                np.median([p[sweep.TIMING]["planner_setup_s"] for p in parts])
+            )
+            record["job_wall_s"] = float(sum(p[sweep.TIMING]["job_wall_s"] for p in parts))
+            records.append(record)
+    return records
+
+
+class SweepError(Exception):
+    """Some tasks of a sweep failed (the others' results are kept)."""
+
+    def __init__(self, failed: dict[str, str], folder: Path | None) -> None:
+        lines = [f"{len(failed)} jobs failed:"] + [f"  {k}: {e}" for k, e in failed.items()]
+        if folder is not None:
+            lines.append(f"the finished jobs are kept in {folder}; the same command retries")
+        super().__init__("\n".join(lines))
+
+
+def compute(args: argparse.Namespace, run: dict) -> tuple[dict[str, EvaluationSet], list[dict]]:
+    """The evaluation sets and the job records: every (object, seed, strategy) exploration an
+    independent task (:mod:`benchmarks.sweep`) on the backend the arguments choose; the
+    results kept in :func:`job_folder`, so an interrupted sweep resumes. Records the backend
+    and its worker count in ``run``."""
     settings = args.settings
     names, seeds = settings["objects"], list(range(settings["seeds"]))
-    jobs = [
-        Job(n, s, tuple(args.strategies), settings["num1"], settings["num2"], args.cache)
-        for n in names
-        for s in seeds
-    ]
-    if args.jobs == 1:
-        truths = {n: _truth(n, settings, args.cache, args.max_eval_points) for n in names}
-        return truths, [run_job(j, truths[j.object_name]) for j in jobs]
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(args.jobs, mp_context=context) as pool:
-        futures = {
-            n: pool.submit(_truth, n, settings, args.cache, args.max_eval_points) for n in names
-        }
-        truths = {n: f.result() for n, f in futures.items()}
+    folder = job_folder(args)
+    print(f"results of each job: {folder}", flush=True)
+    backend = sweep.open_backend(args.backend, args.workers, args.address)
+    run["backend"], run["workers"] = backend.name, backend.workers
+    try:
+        truth_tasks = [
+            sweep.Task(f"truth-{n}", _truth, (n, settings, args.cache, args.max_eval_points))
+            for n in names
+        ]
+        outcome = sweep.run_tasks(truth_tasks, backend, desc="truth sets")
+        if outcome.failed:
+            raise SweepError(outcome.failed, None)
+        truths = dict(zip(names, outcome.results, strict=True))
+        shared = {n: backend.share(truths[n]) for n in names}
+        params = [(n, seed, s) for n in names for seed in seeds for s in args.strategies]
         # Largest evaluation sets (the bigger objects) first, so no long job runs alone last.
-        order = sorted(jobs, key=lambda j: -len(truths[j.object_name]))
-        futures = {j: pool.submit(_run_job, (j, truths[j.object_name])) for j in order}
-        for i, future in enumerate(as_completed(futures.values())):
-            record = future.result()
-            print(
-                f"[{i + 1}/{len(jobs)}] {record['object']} seed {record['seed']}: "
-                f"{record['job_wall_s']:.0f} s",
-                flush=True,
+        params.sort(key=lambda p: -len(truths[p[0]]))
+        tasks = [
+            sweep.Task(
+                f"{n}-seed{seed:02d}-{s}",
+                explore,
+                (Job(n, seed, (s,), settings["num1"], settings["num2"], args.cache), shared[n]),
             )
-        records = [futures[j].result() for j in jobs]
-    return truths, records
+            for n, seed, s in params
+        ]
+        outcome = sweep.run_tasks(tasks, backend, sweep.ResultStore(folder), desc="explorations")
+    finally:
+        backend.close()
+    if outcome.failed:
+        raise SweepError(outcome.failed, folder)
+    results = dict(zip(params, outcome.results, strict=True))
+    return truths, merge_records(results, names, seeds, list(args.strategies))
 
 
 def speed_section(args, records: list[dict], accuracy: dict) -> dict:
@@ -233,19 +303,6 @@ def raw_vs_cooked_section(args, truths: dict[str, EvaluationSet]) -> dict:
     return out
 
 
-def _clean(value):
-    """JSON-safe: NaN/inf become null, numpy scalars become Python numbers."""
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def compute_sections(args: argparse.Namespace, run: dict) -> dict:
     """Runs the benchmark; the JSON-ready sections keyed by file name."""
     raster = None
@@ -261,7 +318,7 @@ def compute_sections(args: argparse.Namespace, run: dict) -> dict:
             args.raster_num1,
             args.raster_num2,
         )
-    truths, records = compute(args)
+    truths, records = compute(args, run)
     names, strategies = args.settings["objects"], list(args.strategies)
     accuracy = {
         "objects": names,
@@ -336,17 +393,28 @@ def main(argv: list[str] | None = None) -> int:
             "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M"),
             "settings": args.settings,
             "strategies": list(args.strategies),
-            "jobs": args.jobs,
+            "address": args.address,
         }
         print(f"machine: {run['machine']}\ncommand: {command}", flush=True)
-        sections = compute_sections(args, run)
+        try:
+            sections = compute_sections(args, run)
+        except SweepError as failed:
+            print(failed, file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print(
+                f"interrupted: the finished jobs are kept in {job_folder(args)}; "
+                "the same command goes on from them",
+                file=sys.stderr,
+            )
+            return 130
     args.out.mkdir(parents=True, exist_ok=True)
     for name in sections["accuracy"]["objects"]:
         report.plot_accuracy(sections["accuracy"], name, args.out / f"accuracy_{name}.png", run)
     if not args.report_only:
         run["wall_time_s"] = time.perf_counter() - start
     for key, data in sections.items():
-        (args.out / f"{key}.json").write_text(json.dumps(_clean(data), indent=1) + "\n")
+        (args.out / f"{key}.json").write_text(json.dumps(sweep.json_safe(data), indent=1) + "\n")
     figures = Path(os.path.relpath(args.out.resolve(), args.markdown.resolve().parent))
     text = report.markdown(
         run,
