@@ -258,14 +258,15 @@ def raw_vs_cooked_lines(rvc: dict) -> list[str]:
     lines = []
     if rvc["reports"]:
         lines += [
-            "| report | seed | measured cooked/raw | interval | ideal at same targets | "
-            "difference |",
+            "| seed | probes (raw, cooked) | measured cooked/raw | interval | "
+            "ideal at same targets | difference |",
             "|---|---|---|---|---|---|",
         ]
         for r in rvc["reports"]:
             low, high = r["measured_interval"]
             lines.append(
-                f"| {r['folder']} | {r['seed']} | {r['measured_ratio']:.3f} | "
+                f"| {r['seed']} | {r['num_probes'][0]}, {r['num_probes'][1]} | "
+                f"{r['measured_ratio']:.3f} | "
                 f"{low:.3f}-{high:.3f} | {r['ideal_ratio']:.3f} | "
                 f"{100 * r['relative_difference']:+.1f} % |"
             )
@@ -299,11 +300,12 @@ def markdown(
         f"- machine: {run['machine']}",
         f"- command: `{run['command']}`",
         *(
-            [f"- report rewritten (sections 3, 4 re-read) by: `{run['report_command']}`"]
+            [f"- report rewritten (section 3 re-read) by: `{run['report_command']}`"]
             if run.get("report_command")
             else []
         ),
-        f"- date (UTC): {run['date']}; wall time of the run: {run['wall_time_s']:.0f} s",
+        f"- date (UTC): {run['date']}; wall time of the run: {run['wall_time_s']:.0f} s"
+        + (f" ({run['backend']}, {run['workers']} workers)" if "backend" in run else ""),
         f"- objects: {', '.join(accuracy['objects'])}; strategies: "
         f"{', '.join(accuracy['strategies'])}",
         f"- seeds: {accuracy['seeds']} (each seed sets the camera noise of T0 and the planner)",

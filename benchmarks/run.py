@@ -4,7 +4,8 @@ Usage::
 
     python -m benchmarks.run --quick                  # < 15 min on 2 cores
     python -m benchmarks.run --full                   # hours: every object, 20 seeds
-    python -m benchmarks.run --quick --session results/raw_steak-... --rvc results/raw_vs_cooked
+    python -m benchmarks.run --quick --session results/raw_steak-... --sessions 3
+    python -m benchmarks.run --full --address head-node:6379  # the same sweep on a Ray cluster
     python -m benchmarks.run --quick --raster ../shared/data/gpas_dense_grid.csv
 
 1. Accuracy: for each object and seed, every strategy explores the object's camera cloud with
@@ -15,7 +16,15 @@ Usage::
    end, against the model's true surface (same runs).
 3. Speed: a session folder's wall/robot times and phase times (``--session``), the planner
    step time measured in the accuracy runs, and a fitted robot-time estimate per strategy.
-4. Raw vs cooked: ``benchmarks/raw_vs_cooked.py`` reports (``--rvc``), else skipped.
+4. Raw vs cooked (``--sessions N``): simulated sessions (the arm, hydroelastic contact) of the
+   raw and the cooked steak for seeds 0..N-1, each seed's measured cooked/raw ratio against the
+   ideal probe's at the same targets (:mod:`benchmarks.raw_vs_cooked`); else skipped.
+
+Every exploration (object x seed x strategy), truth set and simulated session is an
+independent task of :mod:`benchmarks.sweep`: a local Ray with one worker per core by default,
+``--address HOST:PORT`` for a running cluster, ``--workers N`` to cap it, local processes when
+Ray is not installed. Each result is kept in ``<out>/jobs/<code>-<settings>/`` as it arrives;
+the same command after an interruption or a failed job runs only what is missing.
 5. Real data (``--raster PATH``): the planner on a dense raster palpation CSV, each target
    answered by the nearest real probe (:mod:`benchmarks.raster`), every strategy of
    ``STRATEGIES`` (it is cheap), the run's seeds, 5 + 35 probes, edge inset 0.
@@ -32,6 +41,7 @@ import datetime as dt
 import json
 import os
 import platform
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -40,7 +50,7 @@ import numpy as np
 import scipy
 import sklearn
 
-from benchmarks import report, sweep
+from benchmarks import raw_vs_cooked, report, sweep
 from benchmarks.exploration import Job, run_job
 from benchmarks.raster import raster_section
 from benchmarks.speed import estimated_robot_time, read_session
@@ -87,7 +97,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--max-eval-points", type=int, help="keep a seeded random subset of the evaluation set"
     )
     parser.add_argument("--session", type=Path, help="a `hardprobe simulate` session folder")
-    parser.add_argument("--rvc", type=Path, nargs="+", default=[], help="raw_vs_cooked folders")
+    parser.add_argument(
+        "--sessions",
+        type=int,
+        default=0,
+        help="simulated raw and cooked steak sessions for seeds 0..N-1 (section 4; 0: skip)",
+    )
     parser.add_argument("--raster", type=Path, help="a dense raster CSV (x_m,y_m,reading)")
     parser.add_argument("--raster-num1", type=int, default=5, help="raster GP1 probes (5)")
     parser.add_argument("--raster-num2", type=int, default=35, help="raster GP2 probes (35)")
@@ -111,7 +126,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--report-only",
         action="store_true",
-        help="rewrite the report from the JSON in --out, re-reading --session and --rvc",
+        help="rewrite the report from the JSON in --out, re-reading --session",
     )
     args = parser.parse_args(argv)
     settings = dict(PRESETS["quick" if args.quick else "full"])
@@ -135,9 +150,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         parser.error(f"--session {args.session}: no summary.json there")
     if args.raster is not None and not args.raster.is_file():
         parser.error(f"--raster {args.raster}: no such file")
-    for folder in args.rvc:
-        if not (folder / "report.json").is_file():
-            parser.error(f"--rvc {folder}: no report.json there")
+    if args.sessions < 0:
+        parser.error(f"--sessions must be >= 0, got {args.sessions}")
     args.settings = settings
     return args
 
@@ -162,6 +176,13 @@ def explore(job: Job, truth: EvaluationSet) -> dict:
     timing = {k: record.pop(k) for k in ("cloud_time_s", "planner_setup_s", "job_wall_s")}
     timing["step_s"] = record["strategies"][strategy].pop("step_s")
     return {**record, sweep.TIMING: timing}
+
+
+def session(name: str, seed: int, num1: int, num2: int, folder: Path) -> dict:
+    """One simulated-session task: :func:`benchmarks.raw_vs_cooked.session_job` in a fresh
+    ``folder/name`` (what an interrupted try left there is discarded)."""
+    shutil.rmtree(Path(folder) / name, ignore_errors=True)
+    return raw_vs_cooked.session_job(name, seed, num1, num2, folder)
 
 
 def job_folder(args: argparse.Namespace) -> Path:
@@ -203,9 +224,12 @@ class SweepError(Exception):
         super().__init__("\n".join(lines))
 
 
-def compute(args: argparse.Namespace, run: dict) -> tuple[dict[str, EvaluationSet], list[dict]]:
-    """The evaluation sets and the job records: every (object, seed, strategy) exploration an
-    independent task (:mod:`benchmarks.sweep`) on the backend the arguments choose; the
+def compute(
+    args: argparse.Namespace, run: dict
+) -> tuple[dict[str, EvaluationSet], list[dict], list[dict]]:
+    """The evaluation sets, the job records and the raw-vs-cooked reports (one per session
+    seed). Every (object, seed, strategy) exploration and every simulated session is an
+    independent task (:mod:`benchmarks.sweep`) on the backend the arguments choose, the
     results kept in :func:`job_folder`, so an interrupted sweep resumes. Records the backend
     and its worker count in ``run``."""
     settings = args.settings
@@ -225,9 +249,17 @@ def compute(args: argparse.Namespace, run: dict) -> tuple[dict[str, EvaluationSe
         truths = dict(zip(names, outcome.results, strict=True))
         shared = {n: backend.share(truths[n]) for n in names}
         params = [(n, seed, s) for n in names for seed in seeds for s in args.strategies]
-        # Largest evaluation sets (the bigger objects) first, so no long job runs alone last.
+        pairs = [(name, seed) for seed in range(args.sessions) for name in raw_vs_cooked.OBJECTS]
+        # The longest first (sessions, then the bigger objects), so none runs alone at the end.
         params.sort(key=lambda p: -len(truths[p[0]]))
         tasks = [
+            sweep.Task(
+                f"session-{name}-seed{seed:02d}",
+                session,
+                (name, seed, settings["num1"], settings["num2"], folder / f"seed{seed:02d}"),
+            )
+            for name, seed in pairs
+        ] + [
             sweep.Task(
                 f"{n}-seed{seed:02d}-{s}",
                 explore,
@@ -235,13 +267,18 @@ def compute(args: argparse.Namespace, run: dict) -> tuple[dict[str, EvaluationSe
             )
             for n, seed, s in params
         ]
-        outcome = sweep.run_tasks(tasks, backend, sweep.ResultStore(folder), desc="explorations")
+        outcome = sweep.run_tasks(tasks, backend, sweep.ResultStore(folder), desc="jobs")
     finally:
         backend.close()
     if outcome.failed:
         raise SweepError(outcome.failed, folder)
-    results = dict(zip(params, outcome.results, strict=True))
-    return truths, merge_records(results, names, seeds, list(args.strategies))
+    done = dict(zip(pairs, outcome.results[: len(pairs)], strict=True))
+    results = dict(zip(params, outcome.results[len(pairs) :], strict=True))
+    reports = [
+        raw_vs_cooked.pair_report(*(done[name, seed] for name in raw_vs_cooked.OBJECTS))
+        for seed in range(args.sessions)
+    ]
+    return truths, merge_records(results, names, seeds, list(args.strategies)), reports
 
 
 def speed_section(args, records: list[dict], accuracy: dict) -> dict:
@@ -286,15 +323,12 @@ def speed_section(args, records: list[dict], accuracy: dict) -> dict:
     return out
 
 
-def raw_vs_cooked_section(args, truths: dict[str, EvaluationSet]) -> dict:
-    """Section 4: the given raw_vs_cooked reports and the evaluation sets' ideal ratio."""
-    reports = []
-    for folder in args.rvc:
-        data = json.loads((folder / "report.json").read_text())
-        reports.append({"folder": str(folder), **data})
+def raw_vs_cooked_section(reports: list[dict], truths: dict[str, EvaluationSet]) -> dict:
+    """Section 4: one report per seed's raw and cooked sessions and the evaluation sets'
+    ideal ratio."""
     out: dict = {"reports": reports}
     if not reports:
-        out["note"] = "no --rvc DIR given (run benchmarks/raw_vs_cooked.py first)"
+        out["note"] = "pass --sessions N for N seeds of simulated raw and cooked sessions"
     if {"raw_steak", "cooked_steak"} <= truths.keys():
         raw, cooked = truths["raw_steak"].hardness, truths["cooked_steak"].hardness
         out["evaluation_set_ratio"] = float(np.median(cooked) / np.median(raw))
@@ -318,7 +352,7 @@ def compute_sections(args: argparse.Namespace, run: dict) -> dict:
             args.raster_num1,
             args.raster_num2,
         )
-    truths, records = compute(args, run)
+    truths, records, sessions = compute(args, run)
     names, strategies = args.settings["objects"], list(args.strategies)
     accuracy = {
         "objects": names,
@@ -342,7 +376,7 @@ def compute_sections(args: argparse.Namespace, run: dict) -> dict:
         "accuracy": accuracy,
         "geometry": {"objects": {n: geometry_summary(records, n, strategies) for n in names}},
         "speed": speed_section(args, records, accuracy),
-        "raw_vs_cooked": raw_vs_cooked_section(args, truths),
+        "raw_vs_cooked": raw_vs_cooked_section(sessions, truths),
         "raster": raster,
     }
 
@@ -360,8 +394,8 @@ def _bands(records: list[dict], name: str) -> dict:
 
 
 def reload_sections(args: argparse.Namespace, command: str) -> dict:
-    """``--report-only``: the sections of the run in ``args.out``, with sections 3 and 4
-    re-read from ``--session`` and ``--rvc`` (nothing is recomputed)."""
+    """``--report-only``: the sections of the run in ``args.out``, with section 3 re-read
+    from ``--session`` (nothing is recomputed)."""
     sections = {}
     raster_path = args.out / "raster.json"
     sections["raster"] = json.loads(raster_path.read_text()) if raster_path.is_file() else None
@@ -373,8 +407,6 @@ def reload_sections(args: argparse.Namespace, command: str) -> dict:
     accuracy = sections["accuracy"]
     args.settings, args.strategies = accuracy["settings"], accuracy["strategies"]
     sections["speed"] = speed_section(args, accuracy["records"], accuracy)
-    ratio = sections["raw_vs_cooked"].get("evaluation_set_ratio")
-    sections["raw_vs_cooked"] = {**raw_vs_cooked_section(args, {}), "evaluation_set_ratio": ratio}
     sections["run"]["report_command"] = command
     return sections
 

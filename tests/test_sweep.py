@@ -2,8 +2,9 @@
 local Ray of two workers, an interrupted sweep resumes, a failed job is listed and the
 others kept.
 
-The jobs are real exploration jobs (``benchmarks.run.explore``) on a tiny configuration: one
-object, two seeds, two strategies, 2 + 2 probes, a 40-point evaluation set.
+The jobs are real: explorations (``benchmarks.run.explore``) on a tiny configuration (one
+object, two seeds, two strategies, 2 + 2 probes, a 40-point evaluation set) and one seed of
+simulated raw and cooked steak sessions (``benchmarks.run.session``, 2 + 2 probes).
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from benchmarks.exploration import Job
 
 ROOT = Path(__file__).resolve().parent.parent
 OBJECT, SEEDS, STRATEGIES = "cooked_steak", (0, 1), ("paper", "random")
+#: One seed of simulated raw and cooked sessions beside the explorations.
+SESSIONS = ("--sessions", "1")
 
 
 def tiny_argv(out: Path, cache: Path, *extra: str) -> list[str]:
@@ -73,7 +76,8 @@ def cache(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def one_worker(tmp_path_factory, cache) -> Path:
     out = tmp_path_factory.mktemp("one-worker")
-    assert run.main(tiny_argv(out, cache, "--workers", "1", "--backend", "processes")) == 0
+    argv = tiny_argv(out, cache, *SESSIONS, "--workers", "1", "--backend", "processes")
+    assert run.main(argv) == 0
     return out
 
 
@@ -92,6 +96,7 @@ def test_store_writes_whole_files_and_keeps_timings_apart(tmp_path):
 def test_one_worker_run_has_one_file_per_job(one_worker):
     files = result_files(one_worker)
     expected = {f"{OBJECT}-seed{s:02d}-{st}.json" for s in SEEDS for st in STRATEGIES}
+    expected |= {"session-raw_steak-seed00.json", "session-cooked_steak-seed00.json"}
     assert set(files) == expected
     accuracy = json.loads((one_worker / "results" / "accuracy.json").read_text())
     assert [r["seed"] for r in accuracy["records"]] == list(SEEDS)
@@ -99,11 +104,16 @@ def test_one_worker_run_has_one_file_per_job(one_worker):
         assert set(record["strategies"]) == set(STRATEGIES)
         for s in STRATEGIES:
             assert len(record["strategies"][s]["step_s"]) == 4
+    (report,) = json.loads((one_worker / "results" / "raw_vs_cooked.json").read_text())["reports"]
+    assert report["seed"] == 0 and report["num_probes"] == [4, 4]
+    low, high = report["measured_interval"]
+    assert 0 < low <= report["measured_ratio"] <= high and report["ideal_ratio"] > 0
+    assert "| 0 | 4, 4 |" in (one_worker / "BENCHMARKS.md").read_text()
 
 
 def test_two_ray_workers_write_the_same_files(one_worker, tmp_path, cache):
     pytest.importorskip("ray")
-    argv = tiny_argv(tmp_path, cache, "--workers", "2", "--backend", "ray")
+    argv = tiny_argv(tmp_path, cache, *SESSIONS, "--workers", "2", "--backend", "ray")
     assert run.main(argv) == 0
     assert result_files(tmp_path) == result_files(one_worker)
     report = json.loads((tmp_path / "results" / "run.json").read_text())
