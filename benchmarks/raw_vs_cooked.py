@@ -25,7 +25,7 @@ import numpy as np
 
 from benchmarks.sweep import TIMING
 from hardprobe.catalogue import resolve_object
-from hardprobe.compare import Comparison, bootstrap_median_ratio, session_hardness
+from hardprobe.compare import compare_values, session_hardness
 from hardprobe.session_files import read_probe_log
 from hardprobe.station import load_scenario
 from hardprobe.station.ideal_probe import IdealProbe
@@ -78,22 +78,14 @@ def pair_report(raw: dict, cooked: dict) -> dict:
     """The comparison of one seed's raw and cooked sessions (:func:`session_job` results):
     the measured cooked/raw median ratio with its bootstrap interval, the ideal probe's ratio
     at the same targets and the verdict."""
-    a, b = np.asarray(raw["hardness"]), np.asarray(cooked["hardness"])
-    ratio, low, high = bootstrap_median_ratio(a, b)
-    comparison = Comparison(
+    comparison = compare_values(
         raw["object"],
+        np.asarray(raw["hardness"]),
         cooked["object"],
-        len(a),
-        len(b),
-        float(np.median(a)),
-        float(np.median(b)),
-        ratio,
-        low,
-        high,
-        raw["map_median"],
-        cooked["map_median"],
-        0.95,
+        np.asarray(cooked["hardness"]),
+        (raw["map_median"], cooked["map_median"]),
     )
+    ratio, low, high = comparison.ratio, comparison.ratio_low, comparison.ratio_high
     reference = cooked["ideal_median"] / raw["ideal_median"]
     report = {
         "seed": raw["seed"],

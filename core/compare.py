@@ -108,12 +108,17 @@ def bootstrap_median_ratio(
     return float(np.median(b) / np.median(a)), float(low), float(high)
 
 
-def compare_sessions(
-    dir_a: str | Path, dir_b: str | Path, confidence: float = 0.95, seed: int = 0
+def compare_values(
+    name_a: str,
+    a: np.ndarray,
+    name_b: str,
+    b: np.ndarray,
+    map_medians: tuple[float, float] = (math.nan, math.nan),
+    confidence: float = 0.95,
+    seed: int = 0,
 ) -> Comparison:
-    """Compares two session folders (B against A)."""
-    name_a, a, map_a = session_hardness(dir_a)
-    name_b, b, map_b = session_hardness(dir_b)
+    """Compares the probe hardness values ``b`` of object B against ``a`` of A (N/mm);
+    ``map_medians``: the two GP maps' medians, reported beside."""
     ratio, low, high = bootstrap_median_ratio(a, b, confidence=confidence, seed=seed)
     return Comparison(
         name_a,
@@ -125,7 +130,16 @@ def compare_sessions(
         ratio,
         low,
         high,
-        map_a,
-        map_b,
+        map_medians[0],
+        map_medians[1],
         confidence,
     )
+
+
+def compare_sessions(
+    dir_a: str | Path, dir_b: str | Path, confidence: float = 0.95, seed: int = 0
+) -> Comparison:
+    """Compares two session folders (B against A)."""
+    name_a, a, map_a = session_hardness(dir_a)
+    name_b, b, map_b = session_hardness(dir_b)
+    return compare_values(name_a, a, name_b, b, (map_a, map_b), confidence, seed)
