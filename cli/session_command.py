@@ -10,18 +10,22 @@ whatever happens.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from datetime import datetime
 from pathlib import Path
 
 from hardprobe.catalogue import resolve_object
-from hardprobe.cli.exit_codes import EXIT_FAULT
+from hardprobe.cli.exit_codes import EXIT_DONE, EXIT_FAULT, EXIT_INTERRUPTED, EXIT_RUNTIME
 from hardprobe.station.runner import SessionOutcome, run_session
-from hardprobe.station.scenario import Scenario
+from hardprobe.station.scenario import Scenario, pose
 from hardprobe.station.spec import SessionSpec, load_spec, read_spec, write_spec
+from hardprobe.versions import versions
 
 #: The command of each scenario driver.
 COMMANDS = {"sim": "simulate", "hardware": "run"}
+
+log = logging.getLogger("hardprobe.cli")
 
 
 def session_spec(args: argparse.Namespace, driver: str) -> tuple[SessionSpec, Path | None]:
@@ -30,19 +34,22 @@ def session_spec(args: argparse.Namespace, driver: str) -> tuple[SessionSpec, Pa
     if args.resume:
         return read_spec(args.resume), Path(args.resume)
     spec = load_spec(args.spec) if args.spec else SessionSpec()
-    obj = args.object if driver == "sim" else args.object_name
+    obj = args.object
     if obj is None and driver == "hardware" and not args.spec:
         obj = "object"
     if obj is not None:
         spec.object = obj
     if driver == "sim" and args.object_pose is not None:
-        spec.object_pose = [float(v) for v in args.object_pose]
+        spec.object_pose = pose(*args.object_pose)
     if args.scenario is not None:
         spec.scenario = str(Path(args.scenario).resolve())  # a resume may start elsewhere
     if args.scenario_text is not None:
         spec.scenario_text = args.scenario_text
     if driver == "hardware" and spec.scenario is None:
-        raise ValueError("run needs --scenario CELL.yaml (see hardware/cell.yaml)")
+        raise ValueError(
+            "run needs --scenario CELL.yaml: 'hardprobe scenario --write cell.yaml' writes the "
+            "documented template to fill in"
+        )
     for key in ("num1", "num2", "strategy", "seed"):
         value = getattr(args, key)
         if value is not None:
@@ -78,9 +85,11 @@ def session_command(args: argparse.Namespace, driver: str) -> int:
     out = out or Path(f"results/{name}-{datetime.now():%Y%m%d-%H%M%S}")
     counts = f"{config.num1} + {config.num2} probes, strategy {config.strategy}, seed {config.seed}"
     if driver == "sim":
-        print(f"hardprobe simulate: {name}, {counts} -> {out}")
+        log.info("hardprobe simulate: %s, %s -> %s", name, counts, out)
     else:
-        print(f"hardprobe run: {name} on the UR5e at {scenario.hardware.robot.ip}, {counts}")
+        log.info(
+            "hardprobe run: %s on the UR5e at %s, %s", name, scenario.hardware.robot.ip, counts
+        )
     try:
         if driver == "hardware" and args.dry_run:
             return dry_run(scenario, config, args.dry_run_samples)
@@ -92,13 +101,14 @@ def session_command(args: argparse.Namespace, driver: str) -> int:
         meshcat = open_meshcat(args.meshcat or record)
         out.mkdir(parents=True, exist_ok=True)
         if not args.resume:
+            spec.versions, spec.effective_scenario = versions(), scenario
             write_spec(spec, out)
         outcome = _run(scenario, spec, name, out, args, meshcat, record)
     except OSError as error:  # connection, serial port or camera: one line, no traceback
         if isinstance(error, FileNotFoundError):
             raise
-        print(f"hardprobe: error: {error}", file=sys.stderr)
-        return 2
+        log.error("%s", error)
+        return EXIT_RUNTIME
     return _report(outcome, driver, out)
 
 
@@ -133,16 +143,18 @@ def _report(outcome: SessionOutcome, driver: str, out: Path) -> int:
     print_outcome(outcome)
     command = COMMANDS[driver]
     if outcome.fault:
-        print(
-            f"hardprobe: stopped by {outcome.fault}; the arm is halted, {len(outcome.records)} "
-            f"probes are in {out / 'probes.jsonl'} (resume with --resume {out})",
-            file=sys.stderr,
+        log.error(
+            "stopped by %s; the arm is halted, %d probes are in %s (resume with --resume %s)",
+            outcome.fault,
+            len(outcome.records),
+            out / "probes.jsonl",
+            out,
         )
         return EXIT_FAULT
     if outcome.interrupted:
         print(f"interrupted: resume with: hardprobe {command} --resume {out}")
-        return 130
-    return 0 if outcome.completed else 1
+        return EXIT_INTERRUPTED
+    return EXIT_DONE if outcome.completed else EXIT_RUNTIME
 
 
 def print_outcome(outcome: SessionOutcome) -> None:
@@ -163,13 +175,14 @@ def print_outcome(outcome: SessionOutcome) -> None:
 
 
 def open_meshcat(wanted: bool):
-    """A Meshcat server on localhost (its URL printed), or None."""
+    """A Meshcat server on localhost, its URL logged once (Drake's own "listening" line is
+    on the ``drake`` logger, shown from ``-v``), or None."""
     if not wanted:
         return None
     from pydrake.geometry import Meshcat, MeshcatParams
 
     meshcat = Meshcat(MeshcatParams(host="localhost"))
-    print(f"Meshcat: {meshcat.web_url()}")
+    log.info("Meshcat: %s", meshcat.web_url())
     return meshcat
 
 

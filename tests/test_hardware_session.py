@@ -38,6 +38,7 @@ from test_session import check_session_folder
 
 import hardprobe.hardware.station as hardware_station
 from hardprobe.cli import EXIT_FAULT, main
+from hardprobe.cli.exit_codes import EXIT_RUNTIME
 
 K_BLOCK = 0.3  # N/mm
 CENTER_W = np.array([0.0, 0.0, 0.02])
@@ -129,7 +130,8 @@ def stations(monkeypatch):
 
 
 def _argv(scenario, out, *extra: str) -> list[str]:
-    return ["run", "--scenario", str(scenario), "--out", str(out), "--no-progress", *extra]
+    """``run`` with ``-q``: stderr holds the warnings and errors only (no session line)."""
+    return ["run", "--scenario", str(scenario), "--out", str(out), "--no-progress", "-q", *extra]
 
 
 def _run(scenario, out, *extra: str) -> int:
@@ -230,7 +232,7 @@ def test_a_fault_mid_probe_halts_the_arm_and_keeps_the_completed_probes(
         watcher.join(timeout=5)
     assert code == EXIT_FAULT, err[-2000:]
     line = _one_line(err)
-    assert line.startswith("hardprobe: stopped by fault:") and "halted" in line
+    assert line.startswith("hardprobe: error: stopped by fault:") and "halted" in line
     if completed:
         records = check_session_folder(out, completed + 1)
     else:  # nothing explored yet: no map to check, but the log, table and summary exist
@@ -290,7 +292,7 @@ def test_a_wrong_ip_or_a_closed_port_fails_within_5_s(ip, tmp_path, capture, cap
     with time_limit(10):
         code = _run(path, tmp_path / "out", "--yes")
     assert time.monotonic() - t0 < 5.0
-    assert code == 2
+    assert code == EXIT_RUNTIME  # a device error: the session could not start
     line = _one_line(capsys.readouterr().err)
     assert f"UR controller {host}" in line
 
