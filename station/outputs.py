@@ -2,7 +2,12 @@
 ``hardness_map.ply``, ``figure.png`` and ``summary.json`` (docs/design.md §8).
 
 ``summary.json``'s median probed hardness is over the usable probes
-(:func:`hardprobe.probing.records.usable`), the same probes ``hardprobe compare`` uses.
+(:func:`hardprobe.probing.records.usable`), the same probes ``hardprobe compare`` uses; it
+also records the ``versions`` (hardprobe, Drake, Python) and the effective ``scenario`` the
+outputs were written with (a tagged YAML node as ``{"!Rpy": {...}}``).
+
+A map point without a finite hardness keeps NaN in ``hardness_map.ply`` (never 0 N/mm): its
+colour is mid-grey and its ``explored`` flag says whether a probe saw it.
 """
 
 from __future__ import annotations
@@ -15,8 +20,11 @@ from hardprobe.figures import plot_session_figure
 from hardprobe.map_ply import write_hardness_map_ply
 from hardprobe.probing.records import usable
 from hardprobe.session_files import write_probes_csv, write_summary
+from hardprobe.station.scenario import Scenario, scenario_yaml
 from hardprobe.station.session import Session, SessionConfig
 from hardprobe.systems.gp_planner import PlannerState
+from hardprobe.versions import versions
+from hardprobe.yaml_check import parse_yaml, plain_tree
 
 
 def write_outputs(
@@ -27,9 +35,11 @@ def write_outputs(
     object_name: str,
     wall: float,
     config: SessionConfig,
+    scenario: Scenario | None = None,
 ) -> dict:
     """probes.csv, hardness_map.ply, figure.png and summary.json from the session's state in
-    the root ``context``; returns the summary."""
+    the root ``context``; returns the summary (with ``scenario``'s effective settings when
+    given)."""
     planner = session.planner
     planner_context = planner.GetMyContextFromRoot(context)
     state: PlannerState = planner.planner_state(planner_context)
@@ -54,14 +64,17 @@ def write_outputs(
         "robot_time_s": context.get_time(),
         "wall_time_s": wall,
         "raw_cloud_points": None if state.cloud is None else int(len(state.cloud)),
+        "versions": versions(),
     }
+    if scenario is not None:
+        summary["scenario"] = plain_tree(parse_yaml(scenario_yaml(scenario), "scenario"))
     hardness_map = planner.GetOutputPort("hardness_map").Eval(planner_context)
     if hardness_map is not None:
         write_hardness_map_ply(
             out_dir / "hardness_map.ply",
             hardness_map.points,
-            np.nan_to_num(hardness_map.hardness, nan=0.0),
-            np.nan_to_num(hardness_map.hardness_std, nan=0.0),
+            hardness_map.hardness,
+            hardness_map.hardness_std,
             hardness_map.explored,
         )
         finite = hardness_map.hardness[np.isfinite(hardness_map.hardness)]

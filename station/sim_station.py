@@ -12,20 +12,15 @@ from __future__ import annotations
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
-    ClippingRange,
-    DepthRange,
-    DepthRenderCamera,
     MakeRenderEngineVtk,
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
     ProximityProperties,
-    RenderCameraCore,
     RenderEngineVtkParams,
     Role,
     RoleAssign,
 )
-from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import PdControllerGains
 from pydrake.perception import BaseField, DepthImageToPointCloud
@@ -36,14 +31,15 @@ from pydrake.systems.primitives import (
     Demultiplexer,
     StateInterpolatorWithDiscreteDerivative,
 )
-from pydrake.systems.sensors import CameraInfo, RgbdSensor
+from pydrake.systems.sensors import RgbdSensor
 
-from hardprobe.models.cell import UR5E_JOINTS, add_cell, camera_pose
+from hardprobe.models.cell import UR5E_JOINTS, add_cell
 from hardprobe.models.objects import add_object
 from hardprobe.station.depth_noise import DepthNoise
-from hardprobe.station.scenario import CameraConfig, Scenario
+from hardprobe.station.scenario import Scenario
 from hardprobe.systems.stylus_force_sensor import StylusForceSensor
 
+#: The render engine's name in the default scenario (``camera.renderer_name``).
 RENDERER = "vtk"
 
 
@@ -95,7 +91,7 @@ def make_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diag
     builder.Connect(plant.get_body_poses_output_port(), sensor.GetInputPort("body_poses"))
     builder.ExportOutput(sensor.GetOutputPort("force"), "stylus.force")
 
-    _add_camera(builder, plant, scene_graph, scenario.camera)
+    _add_camera(builder, plant, scene_graph, scenario)
 
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
@@ -120,8 +116,10 @@ def stop_rendering(station: Diagram, root_context: Context) -> None:
     ``camera.depth_image`` and ``camera.point_cloud`` raise instead of rendering."""
     scene_graph = station.GetSubsystemByName("scene_graph")
     context = scene_graph.GetMyMutableContextFromRoot(root_context)
-    if scene_graph.HasRenderer(context, RENDERER):
-        scene_graph.RemoveRenderer(context, RENDERER)
+    sensor = station.GetSubsystemByName("camera.sensor")
+    renderer = sensor.default_depth_render_camera().core().renderer_name()
+    if scene_graph.HasRenderer(context, renderer):
+        scene_graph.RemoveRenderer(context, renderer)
 
 
 def _set_ball_resolution(plant: MultibodyPlant, scene_graph, hint: float) -> None:
@@ -137,28 +135,30 @@ def _set_ball_resolution(plant: MultibodyPlant, scene_graph, hint: float) -> Non
         scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kReplace)
 
 
-def _add_camera(builder: DiagramBuilder, plant, scene_graph, config: CameraConfig) -> None:
-    scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
-    info = CameraInfo(config.width, config.height, np.deg2rad(config.fov_y_deg))
-    near, far = config.depth_range
-    core = RenderCameraCore(RENDERER, info, ClippingRange(0.5 * near, 1.5 * far), RigidTransform())
-    X_WC = camera_pose(config.position, config.target)
+def _add_camera(builder: DiagramBuilder, plant, scene_graph, scenario: Scenario) -> None:
+    """The depth camera of Drake's ``CameraConfig`` (``scenario.camera``): an RgbdSensor at
+    ``X_PB`` in W rendering depth with a VTK engine named ``renderer_name``, the scenario's
+    depth noise, and the point cloud in W."""
+    config = scenario.camera
+    scene_graph.AddRenderer(config.renderer_name, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    _, depth_camera = config.MakeCameras()
+    info = depth_camera.core().intrinsics()
     sensor = builder.AddNamedSystem(
         "camera.sensor",
         RgbdSensor(
             plant.GetBodyFrameIdOrThrow(plant.world_body().index()),
-            X_WC,
-            DepthRenderCamera(core, DepthRange(near, far)),
+            scenario.X_WC() @ config.X_BD.GetDeterministicValue().inverse(),
+            depth_camera,
         ),
     )
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
-    noise = builder.AddNamedSystem("camera.depth_noise", DepthNoise(info, config.noise))
+    noise = builder.AddNamedSystem("camera.depth_noise", DepthNoise(info, scenario.depth_noise))
     builder.Connect(sensor.depth_image_32F_output_port(), noise.get_input_port())
     to_cloud = builder.AddNamedSystem(
         "camera.to_point_cloud", DepthImageToPointCloud(info, fields=BaseField.kXYZs)
     )
     pose_source = builder.AddNamedSystem(
-        "camera.pose", ConstantValueSource(AbstractValue.Make(X_WC))
+        "camera.pose", ConstantValueSource(AbstractValue.Make(scenario.X_WC()))
     )
     builder.Connect(noise.get_output_port(), to_cloud.depth_image_input_port())
     builder.Connect(pose_source.get_output_port(), to_cloud.camera_pose_input_port())

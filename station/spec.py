@@ -4,16 +4,22 @@ A :class:`SessionSpec` is written to ``<session folder>/session.yaml`` with Drak
 ``yaml_dump_typed`` when a session starts, and read back with ``yaml_load_typed`` by
 ``--resume``; ``--spec FILE`` starts a session from one (keys left out keep their defaults, an
 unknown key is an error), so the planner's and the protocol's settings can be set from a file.
-A folder from before the spec (``session.json``) is refused with a message. Example::
+A folder from before the spec (``session.json``) is refused with a message. The written spec
+also records what the session ran with: ``versions`` (hardprobe, Drake, Python) and
+``effective_scenario``, the whole scenario after ``scenario_text`` with every default written
+out; a spec given with ``--spec`` needs neither. Example::
 
     object: raw_steak
+    object_pose: {translation: [0.02, 0.0, 0.0], rotation: !Rpy {deg: [0.0, 0.0, 15.0]}}
     scenario: null          # the shipped default_scenario.yaml
-    scenario_text: '{camera: {noise: {seed: 3}}}'
+    scenario_text: '{depth_noise: {seed: 3}}'
     session:
       num1: 10
       num2: 30
       strategy: paper
       protocol: {press_depth_mm: 4.0, press_step_mm: 0.4}
+    versions: {hardprobe: 0.1.0, drake: 1.51.1, python: 3.11.7}
+    effective_scenario: {driver: sim, ...}
 
 (No ``from __future__ import annotations``: ``yaml_load_typed`` reads the field types.)
 """
@@ -21,11 +27,13 @@ A folder from before the spec (``session.json``) is refused with a message. Exam
 import dataclasses as dc
 from pathlib import Path
 
+from pydrake.common.schema import Transform
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from hardprobe.catalogue import DEFAULT_OBJECT, resolve_object
-from hardprobe.station.scenario import Scenario, load_scenario
+from hardprobe.station.scenario import Scenario, ScenarioError, load_scenario
 from hardprobe.station.session import SessionConfig
+from hardprobe.yaml_check import SchemaError, check_tree, parse_yaml
 
 #: The spec's file name in a session folder.
 SPEC_FILE = "session.yaml"
@@ -36,16 +44,20 @@ class SessionSpec:
     """What a session explores, in which cell, and how.
 
     ``object``: a catalogue name or an SDF path (simulated cell), or the object's name (real
-    cell). ``object_pose``: [x, y, z, roll, pitch, yaw] (m, rad) on the table, or None for the
+    cell). ``object_pose``: X_WO on the table (a Transform, degrees), or None for the
     scenario's. ``scenario``: the scenario YAML (None: the shipped default), with
     ``scenario_text`` (YAML) merged over it. ``session``: the planner's and protocol's settings.
+    ``versions`` and ``effective_scenario``: what the session ran with (written when it starts,
+    see the module docstring; not read to build the session).
     """
 
     object: str = DEFAULT_OBJECT
-    object_pose: list[float] | None = None
+    object_pose: Transform | None = None
     scenario: str | None = None
     scenario_text: str = ""
     session: SessionConfig = dc.field(default_factory=SessionConfig)
+    versions: dict[str, str] = dc.field(default_factory=dict)
+    effective_scenario: Scenario | None = None
 
     def load_scenario(self) -> Scenario:
         """The scenario of this spec (file, then ``scenario_text``; the sim's object and pose
@@ -54,17 +66,24 @@ class SessionSpec:
         if scenario.driver == "sim":
             scenario.object.name = str(resolve_object(self.object)[1])
             if self.object_pose is not None:
-                if len(self.object_pose) != 6:
-                    raise ValueError("object_pose needs 6 numbers [x, y, z, roll, pitch, yaw]")
-                scenario.object.pose = [float(v) for v in self.object_pose]
+                scenario.object.pose = self.object_pose
         return scenario
 
 
 def load_spec(path: str | Path) -> SessionSpec:
-    """Reads a spec file (validated)."""
+    """Reads a spec file (checked against the schema first: one line naming the file and the
+    key; validated)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"session spec {path} does not exist")
+    try:
+        tree = parse_yaml(path.read_text(encoding="utf-8"), str(path))
+    except SchemaError as error:
+        raise ScenarioError(str(error)) from None
+    try:
+        check_tree(SessionSpec, tree, "")
+    except SchemaError as error:
+        raise ScenarioError(f"{path}: {error}") from None
     spec = yaml_load_typed(schema=SessionSpec, filename=str(path))
     spec.session.validate()
     return spec

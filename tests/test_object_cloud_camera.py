@@ -8,7 +8,6 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
 from hardprobe.catalogue import CATALOGUE
-from hardprobe.models.cell import camera_pose
 from hardprobe.models.objects import ObjectConfig, add_object
 from hardprobe.perception import SegmentationConfig
 from hardprobe.station import load_scenario, make_station
@@ -19,11 +18,9 @@ from hardprobe.systems.object_cloud_camera import ObjectCloudCamera
 def capture(name: str, noise: bool, voxel_size: float | None = 0.002):
     """Simulates station + camera system for 30 ms; returns (scenario, the captured cloud)."""
     scenario = load_scenario(
-        data=f"object: {{name: {name}}}\ncamera: {{noise: {{enabled: {str(noise).lower()}}}}}"
+        data=f"object: {{name: {name}}}\ndepth_noise: {{enabled: {str(noise).lower()}}}"
     )
-    config = SegmentationConfig(
-        camera_position=tuple(scenario.camera.position), voxel_size=voxel_size
-    )
+    config = SegmentationConfig(camera_position=scenario.camera_position(), voxel_size=voxel_size)
     return scenario, capture_object_cloud(scenario, config, until=0.03)
 
 
@@ -54,7 +51,7 @@ def test_segmented_cloud_is_the_object(name):
     assert np.all(seen_lo[:2] >= lo[:2] - 0.003) and np.all(seen_hi[:2] <= hi[:2] + 0.003)
     assert seen_hi[0] == pytest.approx(hi[0], abs=0.003)
     # Normals point out of the object, i.e. towards the camera on every surface it sees.
-    to_camera = camera_pose(scenario.camera.position, scenario.camera.target).translation() - points
+    to_camera = scenario.X_WC().translation() - points
     assert np.mean(np.sum(cloud.normals * to_camera, axis=1) > 0) > 0.95
 
 
@@ -68,9 +65,7 @@ def test_capture_is_reproducible():
 def test_segmentation_keeps_the_visible_surface(name):
     """At least 95 % of the rendered points on the object (inside its true box, more than 1 mm
     above the table) survive segmentation (noise off, no voxel down-sampling)."""
-    scenario = load_scenario(
-        data=f"object: {{name: {name}}}\ncamera: {{noise: {{enabled: false}}}}"
-    )
+    scenario = load_scenario(data=f"object: {{name: {name}}}\ndepth_noise: {{enabled: false}}")
     station = make_station(scenario)
     context = station.CreateDefaultContext()
     station.GetInputPort("ur5e.position").FixValue(context, scenario.arm.initial_q)

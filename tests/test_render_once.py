@@ -14,12 +14,12 @@ from hardprobe.systems.object_cloud_camera import ObjectCloudCamera
 
 @pytest.mark.slow
 def test_t0_is_captured_once_and_nothing_renders_while_the_arm_moves():
-    scenario = load_scenario(data="camera: {noise: {enabled: false}}")
+    scenario = load_scenario(data="depth_noise: {enabled: false}")
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_sim_station(scenario))
     camera = builder.AddNamedSystem(
         "camera",
-        ObjectCloudCamera(SegmentationConfig(camera_position=tuple(scenario.camera.position))),
+        ObjectCloudCamera(SegmentationConfig(camera_position=scenario.camera_position())),
     )
     builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())
     builder.ExportInput(station.GetInputPort("ur5e.position"), "ur5e.position")

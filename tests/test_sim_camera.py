@@ -11,7 +11,7 @@ STEAK_HEIGHT = 0.025  # raw_steak.sdf
 
 
 def render(noise: bool):
-    scenario = load_scenario(data=f"camera: {{noise: {{enabled: {str(noise).lower()}}}}}")
+    scenario = load_scenario(data=f"depth_noise: {{enabled: {str(noise).lower()}}}")
     station = make_station(scenario)
     context = station.CreateDefaultContext()
     station.GetInputPort("ur5e.position").FixValue(context, scenario.arm.initial_q)
@@ -40,7 +40,7 @@ def test_noise_has_the_configured_statistics():
     sensor = station.GetSubsystemByName("camera.sensor")
     sensor_context = sensor.GetMyContextFromRoot(context)
     ideal = np.asarray(sensor.depth_image_32F_output_port().Eval(sensor_context).data)[:, :, 0]
-    cfg = scenario.camera.noise
+    cfg = scenario.depth_noise
     valid = np.isfinite(ideal) & (ideal > 0)
     # Pixels away from depth jumps carry only the axial noise.
     jump = np.zeros_like(valid)

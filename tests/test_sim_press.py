@@ -50,7 +50,7 @@ def press(block_path, modulus_label, depths):
     """Presses at each depth; returns (actual depth, force) pairs from the station's ports."""
     scenario = load_scenario(
         data=f"object: {{name: '{block_path}'}}\n"
-        "load_cell: {noise_enabled: false}\ncamera: {noise: {enabled: false}}"
+        "load_cell: {noise_enabled: false}\ndepth_noise: {enabled: false}"
     )
     station = make_station(scenario)
     ik_plant = MultibodyPlant(0.0)

@@ -11,7 +11,7 @@ import pytest
 from hardprobe.cli import build_parser, main
 from hardprobe.cli.session_command import session_spec
 from hardprobe.probing.protocol import ProbeProtocol
-from hardprobe.station.scenario import load_scenario
+from hardprobe.station.scenario import load_scenario, pose
 from hardprobe.station.session import SessionConfig, probe_controller_config
 from hardprobe.station.spec import SPEC_FILE, SessionSpec, load_spec, read_spec, write_spec
 
@@ -21,13 +21,18 @@ CELL = Path(__file__).resolve().parents[1] / "hardware" / "cell.yaml"
 def test_a_spec_round_trips_through_session_yaml(tmp_path):
     spec = SessionSpec(
         object="cooked_steak",
-        object_pose=[0.01, 0.0, 0.0, 0.0, 0.0, 0.2],
-        scenario_text="{camera: {noise: {seed: 3}}}",
+        object_pose=pose(0.01, 0.0, 0.0, yaw=12.0),
+        scenario_text="{depth_noise: {seed: 3}}",
         session=SessionConfig(num1=3, num2=4, seed=7, protocol=ProbeProtocol(press_depth_mm=2.0)),
     )
     path = write_spec(spec, tmp_path)
     assert path.name == SPEC_FILE
-    assert read_spec(tmp_path) == spec
+    back = read_spec(tmp_path)
+    assert back.object_pose.GetDeterministicValue().IsExactlyEqualTo(
+        spec.object_pose.GetDeterministicValue()
+    )
+    back.object_pose = spec.object_pose
+    assert back == spec
 
 
 def test_a_spec_file_sets_the_protocol_and_the_command_line_overrides_it(tmp_path):
@@ -50,7 +55,7 @@ def test_a_bad_spec_is_refused_with_the_key(tmp_path):
     with pytest.raises(ValueError, match="press_depth_mm"):
         load_spec(tmp_path / "bad.yaml")  # 1.0 mm is not a whole number of 0.4 mm steps
     (tmp_path / "typo.yaml").write_text("session:\n  numm1: 3\n")
-    with pytest.raises(RuntimeError, match="numm1"):
+    with pytest.raises(ValueError, match=r"typo.yaml: session.numm1 is not a setting"):
         load_spec(tmp_path / "typo.yaml")
 
 
@@ -63,9 +68,9 @@ def test_an_old_session_folder_is_refused_with_a_message(tmp_path, capsys):
 
 def test_scenario_text_merges_over_the_file():
     scenario = load_scenario(
-        scenario_text="{camera: {noise: {seed: 3}}, arm: {kp: [1, 2, 3, 4, 5, 6]}}"
+        scenario_text="{depth_noise: {seed: 3}, arm: {kp: [1, 2, 3, 4, 5, 6]}}"
     )
-    assert scenario.camera.noise.seed == 3
+    assert scenario.depth_noise.seed == 3
     assert scenario.arm.kp == [1, 2, 3, 4, 5, 6]
     assert scenario.camera.width == load_scenario().camera.width
     with pytest.raises(ValueError, match="driver"):
@@ -78,13 +83,13 @@ def test_the_controller_steps_at_the_stations_command_period():
     sim, cell = load_scenario(), load_scenario(CELL, scenario_text=calibrated)
     assert probe_controller_config(sim).period == sim.arm.command_period == 0.002
     assert probe_controller_config(cell).period == cell.hardware.control_period == 0.008
-    assert sim.camera_position() == tuple(sim.camera.position)
+    assert sim.camera_position() == pytest.approx((0.5, 0.0, 0.45))
     assert cell.camera_position() == (0.5, 0.1, 0.45)
 
 
 def test_run_takes_the_same_session_options():
     args = build_parser().parse_args(
-        ["run", "--scenario", str(CELL), "--object-name", "pad", "--num1", "1", "--seed", "4"]
+        ["run", "--scenario", str(CELL), "--object", "pad", "--num1", "1", "--seed", "4"]
     )
     spec, out = session_spec(args, "hardware")
     assert (spec.object, spec.session.num1, spec.session.seed, out) == ("pad", 1, 4, None)

@@ -17,7 +17,7 @@ def readings(seed: int, noise: bool = True, duration: float = 0.6) -> np.ndarray
     """stylus.force at each 500 Hz sample of the arm held still in free air."""
     scenario = load_scenario(
         data=f"load_cell: {{seed: {seed}, noise_enabled: {str(noise).lower()}}}\n"
-        "camera: {noise: {enabled: false}}"
+        "depth_noise: {enabled: false}"
     )
     builder = DiagramBuilder()
     station = builder.AddSystem(make_station(scenario))
