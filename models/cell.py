@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses as dc
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import MultibodyPlant
 
 from hardprobe.models.parsing import make_parser
@@ -34,20 +34,6 @@ def pose_from_list(pose) -> RigidTransform:
     if len(pose) != 6:
         raise ValueError(f"a pose is [x, y, z, roll, pitch, yaw], got {len(pose)} numbers")
     return RigidTransform(RollPitchYaw(pose[3:]), np.asarray(pose[:3], dtype=float))
-
-
-def camera_pose(position, target) -> RigidTransform:
-    """X_WC of a camera's optical frame (Drake: +z forward, +x right, +y down) at ``position``
-    looking at ``target`` (W, m) with the world's z up."""
-    p_WC = np.asarray(position, dtype=float)
-    z = np.asarray(target, dtype=float) - p_WC
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    if np.linalg.norm(x) < 1e-6:
-        raise ValueError("the camera must not look straight down or up (its x axis is undefined)")
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), p_WC)
 
 
 def add_cell(plant: MultibodyPlant, layout: CellLayout):

@@ -11,12 +11,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.schema import Transform
 from pydrake.geometry import Box, Capsule, Convex, Cylinder, Ellipsoid, Mesh, SceneGraph, Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 
 from hardprobe.catalogue import resolve_object
-from hardprobe.models.cell import pose_from_list
 from hardprobe.models.parsing import make_parser
 
 #: The probing area on the table (W, m): a 30 cm square around the table centre, 20 cm high,
@@ -29,13 +29,14 @@ PROBING_AREA_MAX = np.array([0.15, 0.15, 0.20])
 class ObjectConfig:
     """The probed object: a catalogue name or an SDF path, and its pose on the table.
 
-    ``pose`` is [x, y, z, roll, pitch, yaw] of the model frame in W; the catalogue's model
+    ``pose`` is X_WO, the model frame in W (a Drake ``schema.Transform``: translation in m,
+    ``rotation: !Rpy {deg: [roll, pitch, yaw]}``); the catalogue's model
     frames sit at the centre of the object's footprint, so the default rests it at the table
     centre (docs/design.md §9).
     """
 
     name: str = "raw_steak"
-    pose: list[float] = field(default_factory=lambda: [0.0] * 6)
+    pose: Transform = field(default_factory=Transform)
 
 
 class ObjectModelError(ValueError):
@@ -119,7 +120,7 @@ def add_object(plant: MultibodyPlant, scene_graph: SceneGraph, config: ObjectCon
             f"{path}: a probed object must be one body (found {len(bodies)}); "
             "give each region its own collision geometry on one link"
         )
-    X_WO = pose_from_list(config.pose)
+    X_WO = config.pose.GetDeterministicValue()
     plant.WeldFrames(plant.world_frame(), bodies[0].body_frame(), X_WO)
     inspector = scene_graph.model_inspector()
     regions = []

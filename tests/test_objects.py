@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from pydrake.common.schema import Transform
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
@@ -13,7 +14,7 @@ from hardprobe.models.objects import ObjectConfig, ObjectModelError, add_object
 def load(name: str, pose=None):
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(), builder)
-    added = add_object(plant, scene_graph, ObjectConfig(name=str(name), pose=pose or [0.0] * 6))
+    added = add_object(plant, scene_graph, ObjectConfig(name=str(name), pose=pose or Transform()))
     plant.Finalize()
     return added
 
@@ -40,7 +41,7 @@ def test_cooked_steak_is_harder_and_smaller_than_raw():
 
 
 def test_pose_moves_the_object():
-    added = load("raw_steak", [0.05, -0.02, 0.0, 0.0, 0.0, 0.0])
+    added = load("raw_steak", Transform(translation=[0.05, -0.02, 0.0]))
     lo, hi = added.aabb
     assert (lo + hi)[0] / 2 == pytest.approx(0.05, abs=1e-6)
 
@@ -72,7 +73,7 @@ def test_object_too_large_for_the_table_is_refused(write_block):
 def test_object_off_the_probing_area_is_refused(write_block):
     path = write_block(size=(0.05, 0.05, 0.05), name="offside")
     with pytest.raises(ObjectModelError, match="does not fit"):
-        load(path, [0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
+        load(path, Transform(translation=[0.3, 0.0, 0.0]))
 
 
 def test_unknown_name_and_missing_file_name_the_problem(tmp_path):
