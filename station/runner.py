@@ -249,7 +249,9 @@ def run_session(
         meshcat.StopRecording()
         meshcat.PublishRecording()
         (out_dir / "meshcat.html").write_text(meshcat.StaticHtml())
-    summary = write_outputs(session, context, out_dir, records, object_name, wall, config)
+    summary = write_outputs(
+        session, context, out_dir, records, object_name, wall, config, scenario=scenario
+    )
     completed = not interrupted and not fault and done_port.Eval(planner_context)[0] >= 0.5
     return SessionOutcome(
         out_dir, records, completed, interrupted, wall, context.get_time(), summary, fault or None
