@@ -35,7 +35,7 @@ def scenario_yaml(name: str, seed: int) -> str:
     _, path = resolve_object(name)
     return (
         f"object: {{name: {json.dumps(str(path))}}}\n"
-        f"camera: {{noise: {{enabled: true, seed: {int(seed)}}}}}"
+        f"depth_noise: {{enabled: true, seed: {int(seed)}}}"
     )
 
 

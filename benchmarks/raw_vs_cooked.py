@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         folder = args.out / name
         scenario = load_scenario()
         scenario.object.name = str(resolve_object(name)[1])
-        scenario.camera.noise.seed = scenario.load_cell.seed = args.seed
+        scenario.depth_noise.seed = scenario.load_cell.seed = args.seed
         t0 = time.perf_counter()
         outcome = run_session(scenario, config, folder, object_name=name, progress=False)
         print(f"{name}: {len(outcome.records)} probes, {time.perf_counter() - t0:.0f} s wall")

@@ -264,7 +264,7 @@ def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, target
     builder = DiagramBuilder()
     station = builder.AddSystem(make_sim_station(scenario))
     camera = builder.AddSystem(
-        ObjectCloudCamera(SegmentationConfig(camera_position=tuple(scenario.camera.position)))
+        ObjectCloudCamera(SegmentationConfig(camera_position=scenario.camera_position()))
     )
     controller = builder.AddSystem(ProbeController(scenario, protocol=protocol_of(setting)))
     builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())

@@ -274,7 +274,7 @@ def evaluation_set(
         "spacing": spacing,
         "max_points": max_points,
         "seed": seed,
-        "camera": list(scenario.camera.position),
+        "camera": list(scenario.camera_position()),
         "resolution_hint": scenario.ball_resolution_hint,
         "recipe": RECIPE_VERSION,
     }
@@ -287,7 +287,7 @@ def evaluation_set(
         )
     geometry = ObjectGeometry(str(path))
     points, normals = geometry.surface_samples(spacing)
-    camera = np.asarray(scenario.camera.position, dtype=float)
+    camera = np.asarray(scenario.camera_position(), dtype=float)
     directions = np.array([probe_direction(n) for n in normals], dtype=object)
     faces_camera = np.sum(normals * (camera - points), axis=1) > 0.0
     keep = (
