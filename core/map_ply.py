@@ -22,7 +22,8 @@ def write_hardness_map_ply(
     each common viewer reads (binary PLY, written by Open3D's tensor API):
 
     - ``hardness``, ``hardness_std`` (N/mm, float) and ``explored`` (uchar 0/1): the documented
-      names, read by Open3D and :func:`read_hardness_map_ply`;
+      names, read by Open3D and :func:`read_hardness_map_ply`; a point without a finite
+      hardness keeps NaN (never 0 N/mm), which CloudCompare shows as an invalid scalar;
     - ``scalar_hardness``, ``scalar_hardness_std``, ``scalar_explored`` (float): the same values,
       which CloudCompare loads as scalar fields (it reads ``scalar_*`` properties as such);
     - ``quality`` (float): the hardness again, MeshLab's per-vertex quality;

@@ -95,3 +95,22 @@ def test_reader_returns_the_documented_arrays(tmp_path):
     np.testing.assert_allclose(back["points"], points)
     np.testing.assert_allclose(back["hardness_std"], hardness_std, rtol=1e-6)
     assert back["explored"].sum() == 2
+
+
+def test_nan_hardness_stays_nan_and_is_drawn_grey(tmp_path):
+    """A map point without a finite hardness is NaN in the file, never 0 N/mm (which would read
+    as the softest material); its colour is mid-grey, and the colour scale ignores it."""
+    path = tmp_path / "hardness_map.ply"
+    points = np.zeros((4, 3)) + np.arange(4)[:, None] * 0.01
+    hardness = np.array([0.2, np.nan, 1.0, 0.6])
+    hardness_std = np.array([0.05, np.nan, 0.01, 0.02])
+    write_hardness_map_ply(path, points, hardness, hardness_std, np.array([1, 0, 1, 0]))
+    back = read_hardness_map_ply(path)
+    assert np.isnan(back["hardness"][1]) and np.isnan(back["hardness_std"][1])
+    np.testing.assert_allclose(back["hardness"][[0, 2, 3]], [0.2, 1.0, 0.6], rtol=1e-6)
+    cloud = o3d.t.io.read_point_cloud(str(path))
+    assert np.isnan(cloud.point["scalar_hardness"].numpy()[1, 0])
+    assert np.isnan(cloud.point["quality"].numpy()[1, 0])
+    colours = cloud.point["colors"].numpy()
+    assert tuple(colours[1]) == (128, 128, 128)
+    assert tuple(colours[0]) == VIRIDIS_LOW and tuple(colours[2]) == VIRIDIS_HIGH
