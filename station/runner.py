@@ -19,7 +19,7 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, EventStatus
 
-from hardprobe.probing.records import ProbeResult
+from hardprobe.probing.records import ProbeResult, usable
 from hardprobe.session_files import ProbeLog
 from hardprobe.station.interruptions import (
     FAULT_PORT,
@@ -122,19 +122,18 @@ class _Recorder:
             )
             self._progress.update(1)
         if self._view is not None and result.usable:
-            self._view.show_probe(
-                result.index,
-                result.contact_point,
-                result.hardness_n_per_mm,
-                _hardness_scale(self.records),
-                t,
-            )
+            self._view.show_probe(result.index, result.contact_point, t)
             planner = self._session.planner
             hardness_map = planner.GetOutputPort("hardness_map").Eval(
                 planner.GetMyContextFromRoot(self._context)
             )
             if hardness_map is not None:
-                self._view.show_map(hardness_map.points, hardness_map.hardness, t)
+                probed = [
+                    r["hardness_n_per_mm"]
+                    for r in self.records
+                    if usable(r["status"], r["contact_point"], r["hardness_n_per_mm"])
+                ]
+                self._view.show_map(hardness_map.points, hardness_map.hardness, probed, t)
 
     def _draw_live(self, root_context) -> None:
         planner = self._session.planner
@@ -148,11 +147,6 @@ class _Recorder:
                 target.index, target.point, target.direction, root_context.get_time()
             )
             self._shown_target = target.index
-
-
-def _hardness_scale(records: list[dict]) -> float:
-    values = [r["hardness_n_per_mm"] for r in records if r["hardness_n_per_mm"] is not None]
-    return max(values) if values else 1.0
 
 
 def run_session(
