@@ -41,6 +41,9 @@ def hardness_rgb8(hardness: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return rgb
 
 
+#: The legend image's colour bar: (left, bottom, width, height) in fractions of the image.
+LEGEND_BAR_AXES = (0.12, 0.25, 0.22, 0.68)
+
 #: Mantissas of a rounded scale end: 1, 1.5, 2, 3, 5 or 7 x 10^k.
 NICE_STEPS = (1.0, 1.5, 2.0, 3.0, 5.0, 7.0, 10.0)
 
@@ -71,7 +74,7 @@ def write_legend_png(path, lo: float, hi: float, notes: tuple[str, ...] = ()) ->
     from matplotlib.ticker import MaxNLocator
 
     fig = plt.figure(figsize=(2.5, 6.0), dpi=120, facecolor="white")
-    bar = fig.add_axes((0.12, 0.25, 0.22, 0.68))
+    bar = fig.add_axes(LEGEND_BAR_AXES)
     mappable = plt.cm.ScalarMappable(Normalize(lo, hi), matplotlib.colormaps[HARDNESS_COLORMAP])
     colorbar = fig.colorbar(mappable, cax=bar)
     inner = [t for t in MaxNLocator(4).tick_values(lo, hi) if lo <= t < hi - 0.1 * (hi - lo)]

@@ -28,7 +28,12 @@ from pydrake.geometry import Cylinder, Mesh, Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.perception import BaseField, Fields, PointCloud
 
-from hardprobe.colour_scale import hardness_rgb8, session_scale, write_legend_png
+from hardprobe.colour_scale import (
+    LEGEND_BAR_AXES,
+    hardness_rgb8,
+    session_scale,
+    write_legend_png,
+)
 from hardprobe.frames import direction_vector
 
 ROOT = "/hardprobe"
@@ -159,4 +164,21 @@ class SessionView:
             (folder / "legend.obj").write_text(_quad_obj(LEGEND_ASPECT * height, height))
             self._meshcat.SetObject(path, Mesh(str(folder / "legend.obj")), Rgba(1, 1, 1, 1))
         self._meshcat.SetTransform(path, self._legend_pose)
+        self._show_bar(path, LEGEND_ASPECT * height, height)
         self._appear(path, time)
+
+    def _show_bar(self, path: str, width: float, height: float) -> None:
+        """The legend's colour bar again as points of the map's own colours, just in front of
+        the image's bar: Meshcat shades point colours unlike a texture, so the bar a colour is
+        read against is drawn the way the map is."""
+        (x0, y0, w, h), (lo, hi) = LEGEND_BAR_AXES, self._scale
+        rows = 120
+        spacing = h * height / (rows - 1)
+        columns = max(2, round(w * width / spacing) + 1)
+        u, v = np.meshgrid(np.linspace(x0, x0 + w, columns), np.linspace(y0, y0 + h, rows))
+        local = np.column_stack(
+            [(u.ravel() - 0.5) * width, (v.ravel() - 0.5) * height, np.full(u.size, 5e-4)]
+        )
+        values = lo + (v.ravel() - y0) / h * (hi - lo)
+        rgb = hardness_rgb8(values, lo, hi).T
+        self._meshcat.SetObject(f"{path}/bar", _cloud(local, rgb), point_size=1.5 * spacing)
