@@ -35,6 +35,10 @@ from hardprobe.station.session import Session, SessionConfig, build_session
 from hardprobe.station.session_view import SessionView
 from hardprobe.station.sim_station import stop_rendering
 
+#: Frames per second of a ``--record`` replay: the arm's motion at 16 fps is a quarter of
+#: Meshcat's default 64, and the animation is most of a recording's size.
+RECORDING_FPS = 16.0
+
 
 @dc.dataclass
 class SessionOutcome:
@@ -189,7 +193,9 @@ def run_session(
     recorder = _Recorder(session, context, log, records, bar, view, interrupt)
     simulator.set_monitor(recorder)
     if meshcat is not None and record:
-        meshcat.StartRecording(set_visualizations_while_recording=True)
+        meshcat.StartRecording(
+            frames_per_second=RECORDING_FPS, set_visualizations_while_recording=True
+        )
 
     planner_context = session.planner.GetMyContextFromRoot(context)
     done_port = session.planner.GetOutputPort("done")
