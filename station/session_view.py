@@ -42,8 +42,10 @@ VIEW_DIRECTION = np.array([1.0, -0.6, 0.8]) / np.linalg.norm([1.0, -0.6, 0.8])
 #: Meshcat's default camera: 75 deg vertical field of view.
 VIEW_FOV_Y = np.deg2rad(75.0)
 #: The legend quad: height and width in units of the object's radius, and its image's aspect.
-LEGEND_HEIGHT = 1.6
+LEGEND_HEIGHT = 1.15
 LEGEND_ASPECT = 300 / 720
+#: Height of the legend's lower edge above the table top (m).
+TABLE_CLEARANCE = 0.005
 RAW_RGBA = Rgba(0.6, 0.6, 0.6, 1.0)
 PROBE_RGBA = Rgba(1.0, 1.0, 1.0, 1.0)
 PROBE_RADIUS = 0.0015
@@ -109,7 +111,14 @@ class SessionView:
         right /= np.linalg.norm(right)
         up = np.cross(right, forward)
         self._legend_height = LEGEND_HEIGHT * radius
-        legend_centre = centre + right * (1.2 * radius + 0.5 * LEGEND_ASPECT * self._legend_height)
+        legend_centre = (
+            centre
+            + right * (1.2 * radius + 0.5 * LEGEND_ASPECT * self._legend_height)
+            + forward * 0.3 * radius
+        )
+        # A little behind the object, its lower edge above the table top (z = 0).
+        lift = max(0.0, TABLE_CLEARANCE - (legend_centre[2] - 0.5 * self._legend_height * up[2]))
+        legend_centre[2] += lift
         R = RotationMatrix(np.column_stack([right, up, VIEW_DIRECTION]))
         self._legend_pose = RigidTransform(R, legend_centre)
         target = centre + 0.4 * radius * right
