@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform
 
 from hardprobe.hardware.config import CameraHardwareConfig
 
@@ -156,7 +156,6 @@ def open_camera(config: CameraHardwareConfig) -> CameraBackend:
 
 
 def X_WC_of(config: CameraHardwareConfig) -> RigidTransform:
-    """The camera pose in W from ``X_WC`` = [x, y, z, roll, pitch, yaw] (required)."""
+    """The camera pose in W from ``X_WC`` (a ``schema.Transform``, required)."""
     config.validate(complete=True)
-    x, y, z, roll, pitch, yaw = config.X_WC
-    return RigidTransform(RollPitchYaw(roll, pitch, yaw), [x, y, z])
+    return config.X_WC.GetDeterministicValue()

@@ -1,4 +1,6 @@
-# The real cell: a scenario for `driver: hardware` (docs/design.md §7). Units: m, rad, s, N, Hz.
+# The real cell: a scenario for `driver: hardware` (docs/design.md §7). Units: m, rad, s, N, Hz;
+# poses are Drake Transforms with the rotation in degrees. `hardprobe scenario --write FILE`
+# writes this template.
 # A TEMPLATE, not a cell: copy it and fill in the three settings marked REQUIRED-BLANK (the
 # controller's address, the load cell's port, the camera extrinsics). Left blank, loading it fails
 # naming the first one, so this file can never drive an arm at an address nobody wrote down.
@@ -85,8 +87,10 @@ hardware:
     backend: replay
     # The capture to replay (replay backend only); points in the camera frame C, metres.
     file: captures/t0.ply
-    # REQUIRED-BLANK: extrinsics, the camera pose in the world frame W, [x, y, z, roll, pitch,
-    # yaw] (m, rad), as calibrated on this cell (the sim's camera: [0.5, 0.0, 0.45, 0, 0, 0]).
+    # REQUIRED-BLANK: extrinsics, the camera pose in the world frame W as calibrated on this
+    # cell: a Drake Transform, m and degrees (the sim's camera, whose optical frame looks along
+    # +z with +y down, would be X_WC: {translation: [0.5, 0.0, 0.45],
+    # rotation: !Rpy {deg: [-130.695531, 0.0, 90.0]}}).
     X_WC:
     # Device serial ("" = first device found) and depth stream size (pixels).
     serial: ""

@@ -22,8 +22,10 @@ import math
 import typing
 from pathlib import Path
 
-import yaml
-from pydrake.common.yaml import yaml_load_typed
+from pydrake.common.schema import Transform
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+from hardprobe.yaml_check import POSE_FORMAT, SchemaError, check_value, is_transform, parse_yaml
 
 PROTOCOLS = ("ascii", "modbus")
 CAMERA_BACKENDS = ("replay", "realsense", "percipio")
@@ -45,6 +47,14 @@ def _type_error(key: str, annotation, value) -> str | None:
         (annotation,) = [a for a in args if a is not type(None)]
     if value is None:
         return None if optional else f"{key} needs a value"
+    if is_transform(annotation):
+        if isinstance(value, Transform):
+            return None
+        try:
+            check_value(annotation, value, key)
+        except SchemaError as error:
+            return str(error)
+        return None
     if typing.get_origin(annotation) is list:
         ok = isinstance(value, list) and all(map(_is_number, value))
         return None if ok else f"{key} must be a list of finite numbers, got {value!r:.80}"
@@ -301,29 +311,41 @@ class CameraHardwareConfig(_Section):
     ``backend``: ``replay`` (a PLY/PCD capture in ``file``, always available), ``realsense``
     (``pyrealsense2``) or ``percipio`` (its Python SDK, ``pcammls``). ``X_WC`` is the camera
     pose in the world frame W (extrinsics, required: the targets the arm moves to are computed
-    from it) as [x, y, z, roll, pitch, yaw]; points are captured in the camera frame C (m) and
-    published in W. ``serial`` picks a device ("" = first).
+    from it), a Drake ``schema.Transform`` (``rotation: !Rpy {deg: [...]}``); points are
+    captured in the camera frame C (m) and published in W. ``serial`` picks a device ("" = first).
     """
 
     PREFIX: typing.ClassVar[str] = "hardware.camera"
     REQUIRED: typing.ClassVar[dict[str, str]] = {
-        "X_WC": "the camera pose in the world frame, [x, y, z, roll, pitch, yaw] (m, rad)",
+        "X_WC": f"the camera pose in the world frame, {POSE_FORMAT}",
     }
 
     backend: str = "replay"
     file: str = ""
-    X_WC: list[float] | None = None
+    X_WC: Transform | None = None
     serial: str = ""
     width: int = 640
     height: int = 480
     depth_range: list[float] = dc.field(default_factory=lambda: [0.15, 2.0])
+
+    def __getstate__(self) -> dict:
+        """Pickles ``X_WC`` as its YAML (the cell process gets the config; a pydrake
+        ``Transform`` does not pickle)."""
+        state = dict(self.__dict__)
+        if isinstance(self.X_WC, Transform):
+            state["X_WC"] = yaml_dump_typed(self.X_WC)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        if isinstance(state.get("X_WC"), str):
+            state = {**state, "X_WC": yaml_load_typed(schema=Transform, data=state["X_WC"])}
+        self.__dict__.update(state)
 
     def _check_ranges(self) -> None:
         if self.backend not in CAMERA_BACKENDS:
             raise ConfigError(
                 f"{self.PREFIX}.backend must be one of {CAMERA_BACKENDS}, got {self.backend!r}"
             )
-        self._length("X_WC", 6, "[x, y, z, roll, pitch, yaw]")
         self._length("depth_range", 2, "[near, far] (m)")
         self._positive("width", "height")
         near, far = self.depth_range
@@ -359,7 +381,7 @@ class HardwareConfig(_Section):
 
 
 def check_hardware_section(section, source: str) -> None:
-    """Checks the raw YAML of a ``hardware:`` section (a dict from ``yaml.safe_load``) before
+    """Checks the raw YAML tree of a ``hardware:`` section (``yaml_check.parse_yaml``) before
     ``yaml_load_typed`` reads it: every key known, every value of its type. Raises ConfigError
     ``"<source>: hardware.<key> ..."``, one line, instead of a parser's error without the key."""
     try:
@@ -407,12 +429,9 @@ def load_hardware_config(
         except UnicodeDecodeError:
             raise ConfigError(f"{source}: not UTF-8 text (is it a YAML file?)") from None
     try:
-        tree = yaml.safe_load(data)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
-        problem = getattr(error, "problem", None) or type(error).__name__
-        raise ConfigError(f"{source}{where}: not valid YAML ({problem})") from None
+        tree = parse_yaml(data, source)
+    except SchemaError as error:
+        raise ConfigError(str(error)) from None
     if not isinstance(tree, dict) or not isinstance(tree.get("hardware"), dict):
         raise ConfigError(f"{source}: no `hardware:` section (a mapping) in it")
     check_hardware_section(tree["hardware"], source)

@@ -209,7 +209,8 @@ class Scenario:
         calibrated ``hardware.camera.X_WC``), so segmentation orients normals towards it."""
         if self.driver == "sim":
             return tuple(float(v) for v in self.X_WC().translation())
-        return tuple(float(v) for v in self.hardware.camera.X_WC[:3])
+        X_WC = rigid_transform(self.hardware.camera.X_WC, "hardware.camera.X_WC")
+        return tuple(float(v) for v in X_WC.translation())
 
     @property
     def command_period(self) -> float:

@@ -44,6 +44,10 @@ BAD_FILES = {
     "depth range": ("camera: {z_near: 2.5, z_far: 2.0}\n", "0 < z_near < z_far"),
     "bad driver": ("driver: robot\n", "driver must be 'sim' or 'hardware'"),
     "hardware key": ("driver: hardware\nhardware: {robot: {ipp: 1}}\n", "hardware.robot.ipp"),
+    "old radian camera extrinsics": (
+        "driver: hardware\nhardware: {camera: {X_WC: [0.5, 0, 0.45, 0, 0, 0]}}\n",
+        "hardware.camera.X_WC is a pose {translation",
+    ),
 }
 
 

@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 import pytest
+from pydrake.common.schema import Rotation, Transform
+from pydrake.math import RollPitchYaw
 
 from hardprobe.hardware import camera as camera_module
 from hardprobe.hardware.camera import ReplayBackend, X_WC_of, open_camera
@@ -43,7 +45,10 @@ def test_the_template_cell_yaml_documents_every_field_and_cannot_run_as_it_is(tm
     filled = (
         text.replace("    ip:\n", "    ip: 10.0.0.7\n")
         .replace("    port:\n", "    port: /dev/ttyUSB3\n")
-        .replace("    X_WC:\n", "    X_WC: [0.5, 0.0, 0.45, 0.0, 0.0, 0.0]\n")
+        .replace(
+            "    X_WC:\n",
+            "    X_WC: {translation: [0.5, 0, 0.45], rotation: !Rpy {deg: [0, 0, 0]}}\n",
+        )
     )
     (tmp_path / "cell.yaml").write_text(filled)
     config = load_hardware_config(tmp_path / "cell.yaml")  # the three blanks were all it lacked
@@ -96,7 +101,8 @@ def test_replay_reads_ply_and_pcd_and_the_extrinsics_move_it_to_world(tmp_path):
         cap = open_camera(CameraHardwareConfig(backend="replay", file=str(path))).capture()
         np.testing.assert_allclose(cap.points_C, pts, atol=1e-6)
         assert cap.depth_m.shape == (0, 0)
-    X_WC = X_WC_of(CameraHardwareConfig(X_WC=[1.0, 2.0, 3.0, 0.0, 0.0, np.pi / 2]))
+    pose = Transform(translation=[1.0, 2.0, 3.0], rotation=Rotation(RollPitchYaw(0, 0, np.pi / 2)))
+    X_WC = X_WC_of(CameraHardwareConfig(X_WC=pose))
     np.testing.assert_allclose(X_WC.multiply([1.0, 0.0, 0.0]), [1.0, 3.0, 3.0], atol=1e-12)
 
 

@@ -79,7 +79,7 @@ def test_scenario_text_merges_over_the_file():
 
 def test_the_controller_steps_at_the_stations_command_period():
     # cell.yaml is a template with the camera extrinsics blank: fill them in as a user would.
-    calibrated = "{hardware: {camera: {X_WC: [0.5, 0.1, 0.45, 0.0, 2.4, 3.1]}}}"
+    calibrated = "{hardware: {camera: {X_WC: {translation: [0.5, 0.1, 0.45]}}}}"
     sim, cell = load_scenario(), load_scenario(CELL, scenario_text=calibrated)
     assert probe_controller_config(sim).period == sim.arm.command_period == 0.002
     assert probe_controller_config(cell).period == cell.hardware.control_period == 0.008

@@ -38,8 +38,10 @@ import yaml
 from hardprobe.hardware.config import HardwareConfig, load_hardware_config
 
 CELL_YAML = Path(__file__).parents[2] / "hardware" / "cell.yaml"
-#: The camera pose of the sim's camera (W), the extrinsics the fake cells' captures use.
+#: The camera pose (W; x, y, z in m, roll, pitch, yaw in rad) the fake cells' captures use.
 X_WC = [0.5, 0.0, 0.45, 0.0, 0.0, 0.0]
+#: Stands in for a rotated pose in the dumped tree (``yaml.safe_dump`` writes no ``!Rpy`` tag).
+_POSE = "__X_WC__"
 #: Timings of the default tier (see the module docstring): each deadline at least 5 of the
 #: host's 100 ms quota periods. The safety behaviours are the same; only the deadlines differ.
 TOLERANT = {
@@ -210,14 +212,23 @@ def cell_yaml(host: str, cell_port: str, *, protocol: str = "ascii", capture=Non
     hardware = tree["hardware"]
     hardware["robot"]["ip"] = host
     hardware["load_cell"].update(port=cell_port, protocol=protocol, sign=-1.0)
-    hardware["camera"]["X_WC"] = list(X_WC)
+    pose = list(X_WC)
     if capture is not None:
         hardware["camera"]["file"] = str(capture)
     changes = {**(timings or {}), **{k.replace("__", "."): v for k, v in settings.items()}}
+    pose = changes.pop("camera.X_WC", pose)
     for key, value in changes.items():
         section, _, name = key.rpartition(".")
         (hardware[section] if section else hardware)[name] = value
-    return yaml.safe_dump(tree, sort_keys=False)
+    # camera.X_WC is given as 6 numbers (m, rad) and written as the Transform the file takes;
+    # without a rotation it stays plain YAML that yaml.safe_load reads back.
+    rotated = any(pose[3:])
+    hardware["camera"]["X_WC"] = _POSE if rotated else {"translation": list(pose[:3])}
+    text = yaml.safe_dump(tree, sort_keys=False)
+    degrees = [float(np.rad2deg(v)) for v in pose[3:]]
+    return text.replace(
+        _POSE, f"{{translation: {list(pose[:3])}, rotation: !Rpy {{deg: {degrees}}}}}"
+    )
 
 
 def cell_config(host: str, cell_port: str, **kw) -> HardwareConfig:
