@@ -254,8 +254,9 @@ BAD_SETTINGS: dict[str, tuple[str, object, str]] = {
     "sample age zero": ("force_watchdog.max_sample_age", 0.0, "max_sample_age must be > 0"),
     "watchdog rate too low for the age": ("force_watchdog.rate", 1.0, "checks less than twice"),
     "camera kinect": ("camera.backend", "kinect", "camera.backend must be one of"),
-    "X_WC of 5": ("camera.X_WC", [0.5, 0, 0.45, 0, 0], "camera.X_WC needs 6 numbers"),
-    "X_WC text": ("camera.X_WC", "above the table", "camera.X_WC must be a list of finite"),
+    "X_WC as 6 numbers": ("camera.X_WC", [0.5, 0, 0.45, 0, 0, 0], "camera.X_WC is a pose {"),
+    "X_WC text": ("camera.X_WC", "above the table", "camera.X_WC must be a mapping"),
+    "X_WC of 2": ("camera.X_WC", {"translation": [0.5, 0]}, "X_WC.translation needs 3 numbers"),
     "depth range reversed": (
         "camera.depth_range", [2.0, 0.15], "depth_range needs 0 <= near < far",
     ),
