@@ -59,7 +59,7 @@ def session_job(name: str, seed: int, num1: int, num2: int, out: Path) -> dict:
     folder = Path(out) / name
     scenario = load_scenario()
     scenario.object.name = str(resolve_object(name)[1])
-    scenario.camera.noise.seed = scenario.load_cell.seed = seed
+    scenario.depth_noise.seed = scenario.load_cell.seed = seed
     config = SessionConfig(num1=num1, num2=num2, seed=seed)
     outcome = run_session(scenario, config, folder, object_name=name, progress=False)
     _, values, map_median = session_hardness(folder)

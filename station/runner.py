@@ -19,7 +19,7 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, EventStatus
 
-from hardprobe.probing.records import ProbeResult
+from hardprobe.probing.records import ProbeResult, usable
 from hardprobe.session_files import ProbeLog
 from hardprobe.station.interruptions import (
     FAULT_PORT,
@@ -34,6 +34,10 @@ from hardprobe.station.scenario import Scenario
 from hardprobe.station.session import Session, SessionConfig, build_session
 from hardprobe.station.session_view import SessionView
 from hardprobe.station.sim_station import stop_rendering
+
+#: Frames per second of a ``--record`` replay: the arm's motion at 16 fps is a quarter of
+#: Meshcat's default 64, and the animation is most of a recording's size.
+RECORDING_FPS = 16.0
 
 
 @dc.dataclass
@@ -122,19 +126,18 @@ class _Recorder:
             )
             self._progress.update(1)
         if self._view is not None and result.usable:
-            self._view.show_probe(
-                result.index,
-                result.contact_point,
-                result.hardness_n_per_mm,
-                _hardness_scale(self.records),
-                t,
-            )
+            self._view.show_probe(result.index, result.contact_point, t)
             planner = self._session.planner
             hardness_map = planner.GetOutputPort("hardness_map").Eval(
                 planner.GetMyContextFromRoot(self._context)
             )
             if hardness_map is not None:
-                self._view.show_map(hardness_map.points, hardness_map.hardness, t)
+                probed = [
+                    r["hardness_n_per_mm"]
+                    for r in self.records
+                    if usable(r["status"], r["contact_point"], r["hardness_n_per_mm"])
+                ]
+                self._view.show_map(hardness_map.points, hardness_map.hardness, probed, t)
 
     def _draw_live(self, root_context) -> None:
         planner = self._session.planner
@@ -148,11 +151,6 @@ class _Recorder:
                 target.index, target.point, target.direction, root_context.get_time()
             )
             self._shown_target = target.index
-
-
-def _hardness_scale(records: list[dict]) -> float:
-    values = [r["hardness_n_per_mm"] for r in records if r["hardness_n_per_mm"] is not None]
-    return max(values) if values else 1.0
 
 
 def run_session(
@@ -195,7 +193,9 @@ def run_session(
     recorder = _Recorder(session, context, log, records, bar, view, interrupt)
     simulator.set_monitor(recorder)
     if meshcat is not None and record:
-        meshcat.StartRecording(set_visualizations_while_recording=True)
+        meshcat.StartRecording(
+            frames_per_second=RECORDING_FPS, set_visualizations_while_recording=True
+        )
 
     planner_context = session.planner.GetMyContextFromRoot(context)
     done_port = session.planner.GetOutputPort("done")
@@ -249,7 +249,9 @@ def run_session(
         meshcat.StopRecording()
         meshcat.PublishRecording()
         (out_dir / "meshcat.html").write_text(meshcat.StaticHtml())
-    summary = write_outputs(session, context, out_dir, records, object_name, wall, config)
+    summary = write_outputs(
+        session, context, out_dir, records, object_name, wall, config, scenario=scenario
+    )
     completed = not interrupted and not fault and done_port.Eval(planner_context)[0] >= 0.5
     return SessionOutcome(
         out_dir, records, completed, interrupted, wall, context.get_time(), summary, fault or None
