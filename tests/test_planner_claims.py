@@ -92,3 +92,43 @@ def test_phase_two_rules_score_what_they_claim():
     np.testing.assert_allclose(ivr, (cov**2).sum(axis=0) / s**2)
     with pytest.raises(ValueError, match="not a phase-2 rule"):
         phase2_score("paper", posterior)
+
+
+def test_hybrid_alternates_space_filling_and_following_up_what_reads_harder():
+    """hybrid: the std (paper's rule) until the hardest probe reads HYBRID_CONTRAST above the
+    median probe, then on every HYBRID_EVERY-th probe the straddle score with the level halfway
+    between the two; a soft outlier (a free edge) neither triggers nor moves it."""
+    from hardprobe.planning.strategies import HYBRID_CONTRAST, HYBRID_EVERY, Posterior, phase2_score
+
+    mu = np.log(np.array([0.05, 0.05, 0.5, 0.16]))
+    s = np.array([0.1, 0.5, 0.5, 0.3])
+    base = float(np.log(0.05))
+
+    def score(high, probes):
+        posterior = Posterior(mu, s, -10.0, lambda r: None, np.array([0]), base, high, probes)
+        return phase2_score("hybrid", posterior)
+
+    for probes in range(2 * HYBRID_EVERY):
+        np.testing.assert_allclose(score(base + 0.9 * HYBRID_CONTRAST, probes), s)
+        high = base + 2.0
+        turn = probes % HYBRID_EVERY == HYBRID_EVERY - 1
+        straddle = 1.96 * s - np.abs(mu - (base + 1.0))
+        np.testing.assert_allclose(score(high, probes), straddle if turn else s)
+
+
+def test_gp2_length_scale_floor_follows_the_probe_spacing():
+    """The lower bound is twice the cloud's spacing, raised to PROBE_SPACING_FRACTION of the
+    probes' median nearest-neighbour distance; the upper bound is twice the extent."""
+    from hardprobe.planning.layers import PROBE_SPACING_FRACTION, length_scale_bounds
+
+    g = np.linspace(0.0, 1.0, 101)
+    cloud = np.column_stack([g, 0.5 * g, np.zeros_like(g)])
+    spacing = float(np.hypot(0.01, 0.005))
+    bounds = length_scale_bounds(cloud)
+    np.testing.assert_allclose(bounds[:, 0], 2 * spacing)
+    np.testing.assert_allclose(bounds[:2, 1], [2.0, 1.0])
+    probes = cloud[::20]
+    raised = length_scale_bounds(cloud, probes)
+    np.testing.assert_allclose(raised[:, 0], PROBE_SPACING_FRACTION * 20 * spacing)
+    assert np.all(raised[:, 1] >= 2 * raised[:, 0])
+    np.testing.assert_allclose(length_scale_bounds(cloud, probes[:1]), bounds)

@@ -128,22 +128,36 @@ def default_hardness_kernel() -> Kernel:
     return ConstantKernel(1.0, "fixed") * RBF(0.25, "fixed") + WhiteKernel(0.05, "fixed")
 
 
+#: GP2's shortest length scale is at least this fraction of the probes' median spacing.
+PROBE_SPACING_FRACTION = 0.5
+
 #: Covariance functions GP2 may use: the paper's RBF and Matern 5/2.
 HARDNESS_KERNELS: tuple[str, ...] = ("rbf", "matern52")
 
 
-def length_scale_bounds(candidates: np.ndarray) -> np.ndarray:
-    """(3, 2) per-axis bounds of GP2's length scales from its candidates (scaled, principal axes).
+def length_scale_bounds(candidates: np.ndarray, probes: np.ndarray | None = None) -> np.ndarray:
+    """(3, 2) per-axis bounds of GP2's length scales (scaled, principal axes).
 
-    Lower: twice the cloud's median point spacing, the smallest feature the cloud resolves.
-    Upper: twice the object's extent along the axis (at least the lower bound's double), past
-    which the field is flat along it.
+    Lower: twice the cloud's median point spacing, the smallest feature the cloud resolves,
+    and at least ``PROBE_SPACING_FRACTION`` of the probes' median nearest-neighbour distance
+    when (>= 2) ``probes`` are given: a length scale much shorter than the probes' spacing is
+    not seen by the data, and the marginal likelihood drives it to the floor along the axis the
+    probes sample least (stripes along the other axis). Upper: twice the object's extent along
+    the axis (at least the lower bound's double), past which the field is flat along it.
     """
     c = np.asarray(candidates, dtype=float)
-    spacing = float(np.median(cKDTree(c).query(c, k=2)[0][:, 1])) if c.shape[0] >= 2 else 0.0
-    low = max(2.0 * spacing, 1e-3)
+    low = max(2.0 * _median_spacing(c), 1e-3)
+    if probes is not None and len(probes) >= 2:
+        low = max(low, PROBE_SPACING_FRACTION * _median_spacing(np.asarray(probes, dtype=float)))
     span = np.ptp(c, axis=0) if c.shape[0] else np.zeros(3)
     return np.column_stack([np.full(3, low), np.maximum(2.0 * span, 2.0 * low)])
+
+
+def _median_spacing(points: np.ndarray) -> float:
+    """Median distance from each of (n, d) points to its nearest other one (0 below 2)."""
+    if points.shape[0] < 2:
+        return 0.0
+    return float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
 
 
 def hardness_kernel_init(bounds: np.ndarray, kind: str = "rbf") -> Kernel:
@@ -168,9 +182,13 @@ class HardnessLayer:
 
     The kernel is ``C * K + White`` with K an RBF or Matern 5/2 with per-axis length scales in
     the cloud's principal axes (:func:`length_scale_bounds`). The predicted ln k is held to
-    the probed range (the smallest to the largest ln k probed): away from the probes the
-    posterior mean returns to the probes' mean, but between two clusters of probes it can
-    overshoot both, and no reading supports a value outside what was measured.
+    the probed range (the smallest to the largest ln k probed): between two clusters of probes
+    the posterior mean can overshoot both, and no reading supports a value outside what was
+    measured. The output offset (the GP's constant mean) is the probes' median ln k, not their
+    mean: away from the probes the map returns to the material most probes read, so a few
+    hard inclusions in a soft pad do not lift the pad's prediction (the phantom's material
+    NRMSE with ``hybrid``, 2 seeds: 0.237 with the mean and the cloud-spacing floor, 0.135
+    with both changes; docs/design.md §6).
 
     Hyperparameters and output normalisation are learned on the first c probes, for c in
     ``min_learn_points, min_learn_points + relearn_every, ...``, each time from the same
@@ -217,7 +235,6 @@ class HardnessLayer:
         self._backend = backend
         self._candidates = scaler.xyz(candidates)
         self._kind = kernel
-        self._bounds = length_scale_bounds(self._candidates)
         self._X: list[np.ndarray] = []
         self._y: list[float] = []
         self._kernels: dict[int, Kernel] = {}
@@ -247,7 +264,7 @@ class HardnessLayer:
             self._kernels[c] = learn_kernel(
                 X,
                 output.forward(np.array(self._y[:c])),
-                hardness_kernel_init(self._bounds, self._kind),
+                hardness_kernel_init(length_scale_bounds(self._candidates, X), self._kind),
                 max_points=c,
                 seed=self._seed,
                 n_restarts=self._n_restarts,
@@ -260,7 +277,9 @@ class HardnessLayer:
         c = self.learned_at()
         key = self.n_train if c is None else c
         if self._model is None or self._model[0] != key:
-            output = OutputScaler.from_values(np.array(self._y[:key]), min_scale=1e-6, fallback=1.0)
+            y = np.array(self._y[:key])
+            spread = OutputScaler.from_values(y, min_scale=1e-6, fallback=1.0).scale
+            output = OutputScaler(float(np.median(y)), spread)
             kernel = default_hardness_kernel() if c is None else self._kernel(c, output)
             gp = self._backend(
                 kernel,
@@ -288,6 +307,10 @@ class HardnessLayer:
     def probed_range(self) -> tuple[float, float]:
         """Smallest and largest ln k probed."""
         return min(self._y), max(self._y)
+
+    def probed_median(self) -> float:
+        """Median ln k probed (the base material)."""
+        return float(np.median(self._y))
 
     def _bounded(self, mean: np.ndarray) -> np.ndarray:
         return np.clip(mean, *self.probed_range())

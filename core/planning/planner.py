@@ -430,7 +430,14 @@ class TwoLayerGpPlanner:
                 if self.strategy in PHASE2_RULES:
                     low, high = self._gp2.probed_range()
                     posterior = Posterior(
-                        mean, std, 0.5 * (low + high), self._gp2.covariance, self._integration
+                        mean,
+                        std,
+                        0.5 * (low + high),
+                        self._gp2.covariance,
+                        self._integration,
+                        base=self._gp2.probed_median(),
+                        high=high,
+                        probes=len(self._measurements),
                     )
             positions = np.array(self._refined.points)
             directions = self._dirs2

@@ -18,8 +18,17 @@
   the most latent variance of ln k summed over a fixed subset of the cloud,
   sum_i cov(i, j)^2 / var(j) (its predictive variance, noise included).
 
-The phase-2 rules (``lognormal``, ``straddle``, ``ivr``) take ``paper``'s choice in phase 1,
-where the acquisition is GP1's height std.
+- ``hybrid`` (the default): in phase 2, the paper's std of ln k (space filling) until the
+  hardest probe reads ``HYBRID_CONTRAST`` (a factor 1.5) above the median probe (the base
+  material), then on every ``HYBRID_EVERY``-th probe the straddle rule with the level
+  halfway between the base material and the hardest probe: half the probes keep filling
+  space, half follow up the boundary of what reads harder than the base, e.g. around a
+  probe that read much harder than its neighbours (a phantom's inclusion). Softer readings
+  (free edges, seams) do not move the level. Its turn counts the answered targets, so a
+  replay of the same results takes the same turns.
+
+The phase-2 rules (``lognormal``, ``straddle``, ``ivr``, ``hybrid``) take ``paper``'s choice in
+phase 1, where the acquisition is GP1's height std.
 
 Ties (scores within a relative 1e-9 of the best) go to the lowest candidate index, so the
 choice does not depend on rounding. With no acquisition (a layer with no training data
@@ -32,18 +41,39 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-STRATEGIES: tuple[str, ...] = ("paper", "random", "grid", "travel", "lognormal", "straddle", "ivr")
+STRATEGIES: tuple[str, ...] = (
+    "paper",
+    "random",
+    "grid",
+    "travel",
+    "lognormal",
+    "straddle",
+    "ivr",
+    "hybrid",
+)
 
 #: The strategy of a planner (and of ``hardprobe simulate``) that is not told one: the best
 #: by the benchmark's material error (BENCHMARKS.md). ``paper`` is Algorithm 1's rule.
-DEFAULT_STRATEGY = "paper"
+DEFAULT_STRATEGY = "hybrid"
 
 #: Strategies whose phase-2 score needs GP2's mean and covariance, not only its std.
-PHASE2_RULES: tuple[str, ...] = ("lognormal", "straddle", "ivr")
+PHASE2_RULES: tuple[str, ...] = (
+    "lognormal",
+    "straddle",
+    "ivr",
+    "hybrid",
+)
 
 #: Width (in std) of the straddle rule's confidence interval (Gotovos et al. 2013).
 STRADDLE_BETA_SQRT = 1.96
+
+#: Spread of ln k probed (largest - smallest) from which ``hybrid`` sees two materials: ln 1.5.
+HYBRID_CONTRAST = float(np.log(1.5))
+
+#: ``hybrid`` takes the straddle rule on every HYBRID_EVERY-th probe once it sees two materials.
+HYBRID_EVERY = 2
 
 #: Relative tolerance under which two scores count as tied.
 TIE_RTOL = 1e-9
@@ -100,10 +130,7 @@ def farthest_point(positions: np.ndarray, eligible: np.ndarray, probed: np.ndarr
     if probed.shape[0] == 0:
         centroid = positions[eligible].mean(axis=0)
         return first_max(-np.linalg.norm(positions - centroid, axis=1), eligible)
-    gap = np.full(positions.shape[0], np.inf)
-    for p in probed:
-        np.minimum(gap, np.linalg.norm(positions - p, axis=1), out=gap)
-    return first_max(gap, eligible)
+    return first_max(cKDTree(probed).query(positions)[0], eligible)
 
 
 @dataclass(frozen=True)
@@ -116,6 +143,9 @@ class Posterior:
         level: the straddle rule's ln k level h.
         covariance: callable rows -> (len(rows), m) latent covariance of ln k.
         integration_rows: candidates the ``ivr`` rule sums the variance over.
+        base: median ln k probed (the base material), for ``hybrid``.
+        high: largest ln k probed, for ``hybrid``.
+        probes: targets answered so far (both phases), for ``hybrid``'s turn.
     """
 
     mean: np.ndarray
@@ -123,6 +153,9 @@ class Posterior:
     level: float
     covariance: Callable[[np.ndarray], np.ndarray]
     integration_rows: np.ndarray
+    base: float = 0.0
+    high: float = 0.0
+    probes: int = 0
 
 
 def phase2_score(strategy: str, posterior: Posterior) -> np.ndarray:
@@ -132,6 +165,11 @@ def phase2_score(strategy: str, posterior: Posterior) -> np.ndarray:
         return np.exp(mu + 0.5 * s**2) * np.sqrt(np.expm1(s**2))
     if strategy == "straddle":
         return STRADDLE_BETA_SQRT * s - np.abs(mu - posterior.level)
+    if strategy == "hybrid":
+        turn = posterior.probes % HYBRID_EVERY == HYBRID_EVERY - 1
+        if posterior.high - posterior.base >= HYBRID_CONTRAST and turn:
+            return STRADDLE_BETA_SQRT * s - np.abs(mu - 0.5 * (posterior.base + posterior.high))
+        return s
     if strategy == "ivr":
         cov = posterior.covariance(posterior.integration_rows)
         return np.einsum("ij,ij->j", cov, cov) / np.maximum(s**2, 1e-300)
