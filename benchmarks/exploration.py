@@ -46,6 +46,8 @@ class Job:
     num1: int
     num2: int
     cache_dir: Path | None
+    #: Extra ``TwoLayerGpPlanner`` keyword arguments, as sorted (key, value) pairs.
+    planner_kwargs: tuple[tuple[str, object], ...] = ()
 
 
 def session_direction_options() -> dict:
@@ -239,6 +241,7 @@ def run_job(job: Job, truth: EvaluationSet) -> dict:
         job.seed,
         normals=cloud.normals,
         direction_options=session_direction_options(),
+        **dict(job.planner_kwargs),
     )
     t_setup = time.perf_counter() - t0
     top = base.top_surface

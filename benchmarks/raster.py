@@ -42,9 +42,16 @@ def read_raster(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def run_raster(
-    xy: np.ndarray, reading: np.ndarray, strategy: str, seed: int, num1: int, num2: int
+    xy: np.ndarray,
+    reading: np.ndarray,
+    strategy: str,
+    seed: int,
+    num1: int,
+    num2: int,
+    planner_options: dict | None = None,
 ) -> list[float]:
-    """NRMSE after each probe of one planner run on the raster."""
+    """NRMSE after each probe of one planner run on the raster (``planner_options``: extra
+    ``TwoLayerGpPlanner`` keyword arguments)."""
     cloud = np.column_stack([xy, np.full(xy.shape[0], RASTER_Z)])
     normals = np.tile([0.0, 0.0, 1.0], (xy.shape[0], 1))
     planner = TwoLayerGpPlanner(
@@ -58,6 +65,7 @@ def run_raster(
         edge_inset=0.0,
         directions=["z-"] * xy.shape[0],
         max_kernel_points=300,
+        **(planner_options or {}),
     )
     tree = cKDTree(xy)
     spread = float(reading.max() - reading.min())
@@ -83,11 +91,19 @@ def run_raster(
     return curve
 
 
-def raster_section(path: Path, strategies: list[str], seeds: int, num1: int, num2: int) -> dict:
+def raster_section(
+    path: Path,
+    strategies: list[str],
+    seeds: int,
+    num1: int,
+    num2: int,
+    planner_options: dict | None = None,
+) -> dict:
     """Section 5: NRMSE curves per strategy over ``seeds`` seeds, and the headline numbers."""
     xy, reading = read_raster(path)
     curves = {
-        s: [run_raster(xy, reading, s, k, num1, num2) for k in range(seeds)] for s in strategies
+        s: [run_raster(xy, reading, s, k, num1, num2, planner_options) for k in range(seeds)]
+        for s in strategies
     }
     out: dict = {
         "path": str(path),

@@ -288,8 +288,10 @@ def markdown(
     rvc: dict,
     figures: Path,
     raster: dict | None = None,
+    screening: str | None = None,
 ) -> str:
-    """The whole BENCHMARKS.md; ``figures`` is the results folder relative to it."""
+    """The whole BENCHMARKS.md; ``figures`` is the results folder relative to it; ``screening``
+    the Markdown ``benchmarks.iterate --markdown`` wrote (section 6), if any."""
     settings = accuracy["settings"]
     lines = [
         "# Benchmarks",
@@ -384,6 +386,14 @@ def markdown(
         "## 5. Real data: a dense raster palpation",
         "",
         *raster_lines(raster),
+        "",
+        "## 6. Screening runs (`python -m benchmarks.iterate`)",
+        "",
+        "Fewer seeds, the same harness (ideal-probe oracle, camera clouds, material metric); "
+        "copied from `screening.md` in the results folder, each block with its command, load "
+        "and date. Blocks run before the last model change say so.",
+        "",
+        screening.strip() if screening else "None.",
         "",
     ]
     return "\n".join(lines)

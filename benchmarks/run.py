@@ -356,6 +356,7 @@ def main(argv: list[str] | None = None) -> int:
         sections["raw_vs_cooked"],
         figures,
         sections.get("raster"),
+        screening.read_text() if (screening := args.out / "screening.md").is_file() else None,
     )
     args.markdown.write_text(text)
     print(text)

@@ -61,6 +61,12 @@ def run_files() -> tuple[str, ...]:
     return ("run", "accuracy", "geometry", "speed", "raw_vs_cooked")
 
 
+def test_report_section_6_says_none_without_a_screening_md(tiny):
+    out, _ = tiny
+    text = (out / "BENCHMARKS.md").read_text()
+    assert "## 6. Screening runs" in text and text.rstrip().endswith("None.")
+
+
 def test_run_names_machine_command_and_settings(tiny):
     _, files = tiny
     r = files["run"]
@@ -291,3 +297,22 @@ def test_headline_numbers_of_known_curves():
     assert h["random"]["probes_to_target"] is None
     assert h["random"]["auc_vs_random"] == pytest.approx(1.0)
     assert h["paper"]["auc_vs_random"] > 1.0  # the diverged seed dominates the mean curve
+
+
+def test_iterate_reads_planner_options_and_tabulates_the_headline(tmp_path):
+    """benchmarks.iterate: KEY=VALUE options become planner keyword arguments (literals
+    parsed), its table shows the material numbers, and run.py copies its Markdown into
+    section 6."""
+    from benchmarks import iterate
+
+    args = iterate.parse_args(["--option", "hardness_kernel=matern52", "--option", "spacing=0.004"])
+    assert dict(args.option) == {"hardness_kernel": "matern52", "spacing": 0.004}
+    with pytest.raises(SystemExit):
+        iterate.parse_args(["--option", "no_equals_sign"])
+    falling = list(np.linspace(0.5, 0.1, 40))
+    records = [_known_record(0, falling, [0.4] * 40), _known_record(1, falling, [0.2] * 40)]
+    text = iterate.table(
+        {"o": material_headline(records, "o", ["paper", "random"])}, ["paper", "random"]
+    )
+    assert "| o | paper | " in text and "| 0.050 | 0.33 |" in text
+    assert "| o | random | " in text and "| 0.150 | 1.00 |" in text
