@@ -8,17 +8,24 @@ every point probed in ``z-``; the planner runs ``num1`` GP1 + ``num2`` GP2 probe
 ``edge_inset = 0`` (a raster lies inside its phantom: it has no free edge), and each target
 reads the raster's nearest probe. After every probe the map is scored at every raster probe:
 NRMSE = RMSE / (max - min reading). The file is read where it is; nothing is copied.
+
+``python -m benchmarks.raster PATH [--strategies ...] [--seeds 5] [--out benchmarks/results]``
+writes the section alone as ``<out>/raster.json``, which ``python -m benchmarks.run
+--report-only`` puts into BENCHMARKS.md beside the accuracy run's sections.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from hardprobe.planning import TwoLayerGpPlanner
+from hardprobe.planning import STRATEGIES, TwoLayerGpPlanner
 from hardprobe.probing.records import ProbeResult
 
 #: Height (m) of the flat cloud the raster stands as.
@@ -131,3 +138,27 @@ def raster_section(
             "vs_random": None if reference is None else float(np.nanmean(a[:, -1]) / reference),
         }
     return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.raster", description=__doc__)
+    parser.add_argument("path", type=Path, help="a dense raster CSV (x_m,y_m,reading)")
+    parser.add_argument("--strategies", nargs="+", default=list(STRATEGIES), choices=STRATEGIES)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--num1", type=int, default=5)
+    parser.add_argument("--num2", type=int, default=35)
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
+    args = parser.parse_args(argv)
+    if args.seeds < 1 or args.num1 < 0 or args.num2 < 0 or args.num1 + args.num2 < 1:
+        parser.error("--seeds must be >= 1, --num1/--num2 >= 0 and their sum >= 1")
+    section = raster_section(args.path, args.strategies, args.seeds, args.num1, args.num2)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "raster.json").write_text(json.dumps(section, indent=1) + "\n")
+    for s, h in section["headline"].items():
+        ratio = h["vs_random"]
+        print(f"{s}: NRMSE {h['nrmse_at_end']:.3f}" + ("" if ratio is None else f" ({ratio:.2f})"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
