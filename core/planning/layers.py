@@ -187,8 +187,8 @@ class HardnessLayer:
     measured. The output offset (the GP's constant mean) is the probes' median ln k, not their
     mean: away from the probes the map returns to the material most probes read, so a few
     hard inclusions in a soft pad do not lift the pad's prediction (the phantom's material
-    NRMSE with ``hybrid``, 2 seeds: 0.237 with the mean and the cloud-spacing floor, 0.135
-    with both changes; docs/design.md §6).
+    NRMSE after 40 probes, 2 seeds, with the mean / the median and the probe-spacing floor:
+    ``paper`` 0.217 / 0.201, the first hybrid 0.237 / 0.135; BENCHMARKS.md section 6).
 
     Hyperparameters and output normalisation are learned on the first c probes, for c in
     ``min_learn_points, min_learn_points + relearn_every, ...``, each time from the same
