@@ -15,7 +15,7 @@ only at sizes where its median phase-1 step is expected to finish within ``--ref
 seconds (cubic extrapolation from the previous size), and stops a session
 at the first step that exceeds it.
 
-Usage: ``python benchmarks/planner_speed.py [--sizes 1000 2000 5000 10000]``
+Usage: ``python benchmarks/planner_speed.py [--sizes 1000 2000 5000 10000] [--strategy hybrid]``
 """
 
 from __future__ import annotations
@@ -29,7 +29,8 @@ import time
 import numpy as np
 import sklearn
 
-from hardprobe.planning import TwoLayerGpPlanner
+from hardprobe.planning import STRATEGIES, TwoLayerGpPlanner
+from hardprobe.planning.strategies import DEFAULT_STRATEGY
 from hardprobe.planning.synthetic import SyntheticSteak
 
 NOISE = 0.002
@@ -42,6 +43,7 @@ def run(cloud: np.ndarray, steak: SyntheticSteak, engine: str, args, limit: floa
         cloud,
         num1=args.num1,
         num2=args.num2,
+        strategy=args.strategy,
         seed=0,
         engine=engine,
         direction_options={"facet_tolerance": 3 * NOISE},
@@ -93,6 +95,7 @@ def main() -> None:
     parser.add_argument("--num1", type=int, default=30)
     parser.add_argument("--num2", type=int, default=60)
     parser.add_argument("--ref-limit", type=float, default=60.0)
+    parser.add_argument("--strategy", default=DEFAULT_STRATEGY, choices=STRATEGIES)
     args = parser.parse_args()
     if args.num1 + args.num2 <= 60:
         parser.error("num1 + num2 must exceed 60 to time steps with 60 probes taken")
@@ -105,7 +108,10 @@ def main() -> None:
         f"scikit-learn {sklearn.__version__}"
     )
     print(f"command: {' '.join([sys.executable, *sys.argv])}")
-    print(f"session: num1 = {args.num1}, num2 = {args.num2}, synthetic steak, noise {NOISE} m")
+    print(
+        f"session: num1 = {args.num1}, num2 = {args.num2}, strategy {args.strategy}, "
+        f"synthetic steak, noise {NOISE} m"
+    )
     header = (
         f"{'cloud':>6} {'GP1 rows':>8} {'E1':>4} {'E2':>5} {'setup s':>7} | "
         f"{'fast ms: p1':>11} {'p2@60':>6} {'all':>6} | "
