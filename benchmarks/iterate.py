@@ -7,7 +7,7 @@ the material NRMSE after 20 and 40 probes, its ratio to ``random``'s, the probes
 raster's NRMSE too. ``--option KEY=VALUE`` passes planner options (e.g.
 ``hardness_kernel=matern52``) to every planner, so two models compare on the same clouds.
 
-Usage (about 1-2 min per object and seed with three strategies on an idle core)::
+Usage (measured: 40-190 s per object and seed with two to five strategies, load 7-14)::
 
     nice -n 10 python -m benchmarks.iterate --seeds 2 --strategies paper random hybrid \\
         > /tmp/iterate.log 2>&1 &
