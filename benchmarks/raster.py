@@ -19,7 +19,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -151,7 +153,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.seeds < 1 or args.num1 < 0 or args.num2 < 0 or args.num1 + args.num2 < 1:
         parser.error("--seeds must be >= 1, --num1/--num2 >= 0 and their sum >= 1")
+    start = time.perf_counter()
     section = raster_section(args.path, args.strategies, args.seeds, args.num1, args.num2)
+    command = " ".join(["python -m benchmarks.raster", *(sys.argv[1:] if argv is None else argv)])
+    section["command"] = command
+    section["wall_time_s"] = time.perf_counter() - start
+    section["load_average"] = os.getloadavg()[0]
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "raster.json").write_text(json.dumps(section, indent=1) + "\n")
     for s, h in section["headline"].items():

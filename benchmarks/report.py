@@ -146,7 +146,13 @@ def raster_lines(raster: dict | None) -> list[str]:
         f"Raster `{raster['path']}`: {raster['probes']} real probes; the planner runs "
         f"{raster['num1']} + {raster['num2']} probes, each answered by the nearest real probe, "
         f"edge inset 0, {raster['seeds']} seeds. NRMSE over all real probes, RMSE / (max - min "
-        "reading).",
+        "reading)."
+        + (f" Computed on its own by `{raster['command']}`." if raster.get("command") else "")
+        + (
+            f" It took {raster['wall_time_s']:.0f} s, load {raster['load_average']:.1f}."
+            if raster.get("wall_time_s") is not None
+            else ""
+        ),
         "",
         f"| strategy | NRMSE @20 | NRMSE @{raster['num1'] + raster['num2']} | / random | "
         "probes to random's final |",
