@@ -146,7 +146,13 @@ def raster_lines(raster: dict | None) -> list[str]:
         f"Raster `{raster['path']}`: {raster['probes']} real probes; the planner runs "
         f"{raster['num1']} + {raster['num2']} probes, each answered by the nearest real probe, "
         f"edge inset 0, {raster['seeds']} seeds. NRMSE over all real probes, RMSE / (max - min "
-        "reading).",
+        "reading)."
+        + (f" Computed on its own by `{raster['command']}`." if raster.get("command") else "")
+        + (
+            f" It took {raster['wall_time_s']:.0f} s, load {raster['load_average']:.1f}."
+            if raster.get("wall_time_s") is not None
+            else ""
+        ),
         "",
         f"| strategy | NRMSE @20 | NRMSE @{raster['num1'] + raster['num2']} | / random | "
         "probes to random's final |",
@@ -289,8 +295,10 @@ def markdown(
     rvc: dict,
     figures: Path,
     raster: dict | None = None,
+    screening: str | None = None,
 ) -> str:
-    """The whole BENCHMARKS.md; ``figures`` is the results folder relative to it."""
+    """The whole BENCHMARKS.md; ``figures`` is the results folder relative to it; ``screening``
+    the Markdown ``benchmarks.iterate --markdown`` wrote (section 6), if any."""
     settings = accuracy["settings"]
     lines = [
         "# Benchmarks",
@@ -386,6 +394,14 @@ def markdown(
         "## 5. Real data: a dense raster palpation",
         "",
         *raster_lines(raster),
+        "",
+        "## 6. Screening runs (`python -m benchmarks.iterate`)",
+        "",
+        "Fewer seeds, the same harness (ideal-probe oracle, camera clouds, material metric); "
+        "copied from `screening.md` in the results folder, each block with its command, load "
+        "and date. Blocks run before the last model change say so.",
+        "",
+        screening.strip() if screening else "None.",
         "",
     ]
     return "\n".join(lines)
