@@ -8,53 +8,48 @@ the stylus (load cell, stem and ball) is exempt from the box because it must rea
 to touch, and only ``ball_center`` (80 mm out and 70 mm off the flange axis on its offset
 bracket, ``models/stylus.sdf``) ever enters it.
 
-Two solvers:
+The ball is a sphere, so a probe fixes only the stylus axis; the roll about it is free. Two
+ways to find a standoff pose, in this order (:meth:`ProbeIk.solve`):
 
-* :meth:`ProbeIk.solve` -- Drake ``InverseKinematics`` (position + angle-between-vectors
-  constraints, minimum-distance constraint, a quadratic cost on the distance from the current
-  configuration so the arm does not flip), tried from the current configuration, then from
-  fixed seeds (those whose stylus already points along the direction first). Each seed is
-  solved without the collision constraint first (fast) and, only if that solution collides,
-  again with it; the first feasible solution is returned, or None (unreachable).
-* :meth:`ProbeIk.track` -- differential IK (damped Newton on the 6D pose error with the
-  plant's Jacobian) for the Cartesian approach, press and retract: it holds the full ball
-  pose (axis and roll) of the standoff solution and moves only its position, so the ball
-  centre stays on the probe line to well under 0.1 mm.
+* Drake ``InverseKinematics`` from the current configuration (position + angle-between-vectors
+  constraints, a quadratic cost on the distance from the current configuration so the arm does
+  not flip): the nearest pose when it is collision-free.
+* Otherwise every exact solution of the UR5e's closed form
+  (:mod:`hardprobe.systems.ur_kinematics`: up to 8 branches) at :data:`ROLLS` rolls of the
+  offset bracket about the stylus axis, the collision-free ones nearest the current
+  configuration first (:meth:`ProbeIk.solutions`). A local solver misses these: lateral
+  targets 15-20 mm above the table are reachable only with the bracket pointing down (its end
+  is 10 mm below the ball centre, so the ball needs 15 mm for the 5 mm clearance) within about
+  +-20 deg, and from the fixed seeds SNOPT stopped where the wrist met the table with the axis
+  4 deg off (measured on the default session's ``x-`` targets).
+
+:meth:`ProbeIk.line` gives the joints along a probe line with the ball frame's rotation held,
+from the same closed form and branch (exact: the ball centre is on the line to rounding).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet, ProximityProperties
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import Solve
 from pydrake.systems.framework import DiagramBuilder
 
 from hardprobe.models.cell import UR5E_JOINTS, CellLayout, add_cell
+from hardprobe.systems import ur_kinematics
 
-#: Fixed IK seeds (rad, ur_rtde order) tried after the current configuration: the default
-#: scenario's tool-down start, then one solution per direction (z-, x+, x-, y+, y-) found by
-#: this module (no obstacle) for targets on the faces of a 20 cm box at x = 0..0.2 m (default
-#: base pose).
-FIXED_SEEDS: tuple[tuple[float, ...], ...] = (
-    (0.0, -1.9, 1.9, -1.571, -1.571, 0.0),
-    (-0.34, -1.52, 2.38, -2.43, -1.57, 0.0),
-    (-0.69, -1.28, 2.75, -1.47, 0.88, 0.0),
-    (-0.19, -0.59, 1.19, -0.6, -1.77, 0.0),
-    (-0.8, -0.88, 1.8, -0.92, -0.8, 0.0),
-    (0.28, -0.88, 1.8, -0.92, -2.86, 0.0),
-)
+#: The default scenario's tool-down start (rad, ur_rtde order).
+START_Q: tuple[float, ...] = (0.0, -1.9, 1.9, -1.571, -1.571, 0.0)
+#: Rolls of the bracket about the stylus axis tried by :meth:`ProbeIk.solutions` (10 deg
+#: apart; roll 0 points the bracket down, towards -z W, for lateral directions).
+ROLLS = 36
 
 #: Bodies of the UR5e whose collision with the table is never possible in use (the base on
 #: the table top).
 _BASE_BODIES = ("base_link", "link_1")
-#: The IK asks this much more than ``clearance`` (m): the solver meets the distance constraint
-#: only to its tolerance, and a solution 10 um short of the clearance failed
-#: :meth:`ProbeIk.collision_free` (seen at side faces 2 cm above the table).
-_SOLVE_MARGIN = 5e-4
 _STYLUS_BODIES = ("load_cell", "stylus")
 
 
@@ -121,6 +116,13 @@ class ProbeIk:
         self._scene_graph = scene_graph
         self._ball = plant.GetFrameByName("ball_center")
         self._world = plant.world_frame()
+        base = plant.GetFrameByName("base_link", self._arm)
+        tool0 = plant.GetFrameByName("tool0", self._arm)
+        #: X_W_base and X_tool0_B (4x4), the fixed ends of the closed-form chain.
+        self._T_W_base = base.CalcPoseInWorld(self._plant_context).GetAsMatrix4()
+        self._T_base_W = np.linalg.inv(self._T_W_base)
+        self._T_tool0_B = self._ball.CalcPose(self._plant_context, tool0).GetAsMatrix4()
+        self._T_B_tool0 = np.linalg.inv(self._T_tool0_B)
         self.q_lower = plant.GetPositionLowerLimits()
         self.q_upper = plant.GetPositionUpperLimits()
         self.v_max = plant.GetVelocityUpperLimits()
@@ -168,53 +170,127 @@ class ProbeIk:
         q = self._check_q(q)
         return bool(np.all(q >= self.q_lower) and np.all(q <= self.q_upper))
 
-    def solve(self, p_WB, direction, q_current, seeds=FIXED_SEEDS) -> np.ndarray | None:
-        """Joint positions putting the ball centre at p_WB with the stylus axis along the unit
-        vector ``direction`` (W), collision-free and within limits, near q_current (a cost on
-        the distance from it). Tries q_current, then the seeds; None when none converges.
-        """
+    def solve(self, p_WB, direction, q_current) -> np.ndarray | None:
+        """Joint positions putting the ball centre at p_WB (W, m) with the stylus axis along the
+        unit vector ``direction`` (W), collision-free and within limits, near q_current (rad):
+        Drake's IK from q_current when its answer is collision-free, else the nearest of
+        :meth:`solutions`; None when there is none (unreachable)."""
+        p_WB, u, q_current = self._check_target(p_WB, direction, q_current)
+        q = self._solve_from(p_WB, u, q_current)
+        if q is not None and self.collision_free(q):
+            return q
+        found = self.solutions(p_WB, u, q_current, first=True)
+        return found[0] if found else None
+
+    def solutions(self, p_WB, direction, q_current, first: bool = False) -> list[np.ndarray]:
+        """Every closed-form solution (rad) of the ball at p_WB (W, m) with its axis along
+        ``direction`` over :data:`ROLLS` rolls about it, within limits (each joint shifted by
+        whole turns towards q_current) and collision-free, the smallest largest-joint move from
+        q_current (which sets the travel's time) first; only that one with ``first``."""
+        p_WB, u, q_current = self._check_target(p_WB, direction, q_current)
+        candidates = []
+        for roll in range(ROLLS):
+            X_WB = RigidTransform(self._rotation(u, 2 * np.pi * roll / ROLLS), p_WB)
+            for q in self.branches(X_WB):
+                q = self._unwrap(q, q_current)
+                if self.within_limits(q):
+                    candidates.append(q)
+        candidates.sort(
+            key=lambda q: (np.max(np.abs(q - q_current)), np.linalg.norm(q - q_current))
+        )
+        found = []
+        for q in candidates:
+            if self.collision_free(q):
+                found.append(q)
+                if first:
+                    break
+        return found
+
+    def branches(self, X_WB: RigidTransform) -> list[np.ndarray]:
+        """The closed-form joint solutions (rad, each in (-pi, pi]) of the ball pose X_WB."""
+        T = self._T_base_W @ X_WB.GetAsMatrix4() @ self._T_B_tool0
+        return ur_kinematics.inverse(T)
+
+    def line(self, q_goal, p_WS0, direction, s_values) -> np.ndarray:
+        """Joint positions (k, 6, rad) with the ball centre at p_WS0 + s u (W, m) for the first k
+        of ``s_values`` (m, increasing from 0), the ball frame's rotation held at q_goal's and
+        each row the closed-form solution nearest the previous one (the same branch); it stops
+        before a point that is out of reach or where that branch jumps (> 0.2 rad a joint)."""
+        q_prev = self._check_q(q_goal)
+        u = np.asarray(direction, dtype=float).reshape(3)
+        R_WB = self.ball_pose(q_prev).rotation()
+        rows = []
+        for s in s_values:
+            found = self.branches(RigidTransform(R_WB, np.asarray(p_WS0) + s * u))
+            if not found:
+                break
+            q = min(
+                (self._unwrap(q, q_prev) for q in found),
+                key=lambda q: np.max(np.abs(q - q_prev)),
+            )
+            if np.max(np.abs(q - q_prev)) > 0.2 or not self.within_limits(q):
+                break
+            rows.append(q)
+            q_prev = q
+        return np.array(rows).reshape(-1, 6)
+
+    def ball_pose_closed_form(self, q) -> np.ndarray:
+        """X_WB (4x4) at q by the closed-form chain (numpy only; matches :meth:`ball_pose`)."""
+        return self._T_W_base @ ur_kinematics.forward(q) @ self._T_tool0_B
+
+    @staticmethod
+    def _rotation(u: np.ndarray, roll: float) -> RotationMatrix:
+        """R_WB with +z along u and +x (the bracket, from the flange axis to the ball) at
+        ``roll`` (rad) about u from straight down (from W's +x when u is vertical)."""
+        down = np.array([0.0, 0.0, -1.0]) - u * (-u[2])
+        if np.linalg.norm(down) < 1e-6:
+            down = np.array([1.0, 0.0, 0.0]) - u * u[0]
+        x0 = down / np.linalg.norm(down)
+        y0 = np.cross(u, x0)
+        x = np.cos(roll) * x0 + np.sin(roll) * y0
+        return RotationMatrix(np.column_stack([x, np.cross(u, x), u]))
+
+    def _check_target(self, p_WB, direction, q_current):
         p_WB = np.asarray(p_WB, dtype=float).reshape(3)
         u = np.asarray(direction, dtype=float).reshape(3)
         if not np.isclose(np.linalg.norm(u), 1.0, atol=1e-6):
             raise ValueError(f"direction must be a unit vector, got {u}")
-        q_current = self._check_q(q_current)
-        # Seeds whose stylus already points nearly along u first: they converge fastest.
-        ordered = sorted(
-            seeds, key=lambda seed: -self.ball_pose(seed).rotation().matrix()[:, 2] @ u
-        )
-        for seed in (q_current, *ordered):
-            q = self._solve_from(p_WB, u, q_current, np.asarray(seed, dtype=float), False)
-            if q is None:
-                continue
-            if self.collision_free(q):
-                return q
-            q = self._solve_from(p_WB, u, q_current, q, True)
-            if q is not None:
-                return q
-        return None
+        return p_WB, u, self._check_q(q_current)
 
-    def _solve_from(self, p_WB, u, q_current, seed, avoid_collisions) -> np.ndarray | None:
+    def _solve_from(self, p_WB, u, q_current) -> np.ndarray | None:
         ik = InverseKinematics(self._plant, self._plant_context)
         tol = np.full(3, self.position_tolerance)
         ik.AddPositionConstraint(self._ball, np.zeros(3), self._world, p_WB - tol, p_WB + tol)
         ik.AddAngleBetweenVectorsConstraint(
             self._world, u, self._ball, np.array([0.0, 0.0, 1.0]), 0.0, self.angle_tolerance
         )
-        if avoid_collisions:
-            ik.AddMinimumDistanceLowerBoundConstraint(self.clearance + _SOLVE_MARGIN, 0.03)
         prog = ik.get_mutable_prog()
         q = ik.q()
         prog.AddQuadraticErrorCost(np.eye(6), q_current, q)
-        prog.SetInitialGuess(q, seed)
+        prog.SetInitialGuess(q, q_current)
         result = Solve(prog)
         if not result.is_success():
             return None
         solution = self._unwrap(result.GetSolution(q), q_current)
         if not (self.within_limits(solution) and self._meets_pose(solution, p_WB, u)):
             return None
-        if avoid_collisions and not self.collision_free(solution):
+        return self._exact(solution, p_WB, u)
+
+    def _exact(self, q, p_WB, u) -> np.ndarray | None:
+        """The closed-form solution nearest q (the same branch) with the ball exactly at p_WB
+        and its axis exactly along u, the roll of q kept (the solver meets both only to its
+        tolerance, and the probe line starts from here)."""
+        R = self.ball_pose(q).rotation()
+        z = R.matrix()[:, 2]
+        axis = np.cross(z, u)
+        angle = float(np.arctan2(np.linalg.norm(axis), z @ u))
+        if angle > 0.0:
+            R = RotationMatrix(AngleAxis(angle, axis / np.linalg.norm(axis))) @ R
+        found = [self._unwrap(b, q) for b in self.branches(RigidTransform(R, p_WB))]
+        best = min(found, key=lambda b: np.max(np.abs(b - q)), default=None)
+        if best is None or np.max(np.abs(best - q)) > 1e-2 or not self.within_limits(best):
             return None
-        return solution
+        return best
 
     def _unwrap(self, q, q_reference) -> np.ndarray:
         """Shifts each joint by whole turns to the value nearest q_reference that stays within
@@ -230,41 +306,6 @@ class ProbeIk:
         angle = np.arccos(np.clip(axis @ u, -1.0, 1.0))
         position_ok = np.linalg.norm(X.translation() - p_WB) <= 2 * self.position_tolerance
         return bool(position_ok and angle <= 2 * self.angle_tolerance)
-
-    def track(
-        self,
-        q_seed,
-        p_WB,
-        R_WB: RotationMatrix,
-        tolerance: float = 1e-6,
-        max_iterations: int = 20,
-    ) -> np.ndarray | None:
-        """Differential IK: joint positions near q_seed with the ball frame at (R_WB, p_WB).
-
-        Damped Newton on the 6D pose error using the ball frame's spatial Jacobian; returns
-        None when it does not converge to ``tolerance`` (m, and rad) or leaves the limits.
-        """
-        q = self._check_q(q_seed).copy()
-        p_WB = np.asarray(p_WB, dtype=float).reshape(3)
-        damping = 1e-6
-        for _ in range(max_iterations):
-            self._plant.SetPositions(self._plant_context, q)
-            X = self._ball.CalcPoseInWorld(self._plant_context)
-            error_p = p_WB - X.translation()
-            error_R = R_WB.multiply(X.rotation().inverse()).ToAngleAxis()
-            error = np.concatenate([error_R.angle() * error_R.axis(), error_p])
-            if np.max(np.abs(error)) < tolerance:
-                return q if self.within_limits(q) else None
-            J = self._plant.CalcJacobianSpatialVelocity(
-                self._plant_context,
-                JacobianWrtVariable.kQDot,
-                self._ball,
-                np.zeros(3),
-                self._world,
-                self._world,
-            )
-            q = q + J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), error)
-        return None
 
     def _check_q(self, q) -> np.ndarray:
         q = np.asarray(q, dtype=float).reshape(-1)

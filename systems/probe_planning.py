@@ -2,11 +2,15 @@
 
 A target (point p_WT, direction u) is probed from the standoff point p_WS0 = p_WT -
 ``standoff_mm`` u, the stylus axis along u (docs/design.md §4). :func:`plan_probe`
-solves the standoff by IK, tracks the probe line up to the approach limit plus the press depth
-by differential IK (it ends where the arm would first collide, e.g. the ball nears the table),
-and plans a collision-checked joint-space travel to the standoff (through safe-height
-waypoints when the move is long). A line too short to reach the target and press, or no IK
-or travel, makes the probe unreachable; a shorter line shortens the approach for that probe.
+solves the standoff by IK, plans the probe line as a joint-space spline (:func:`plan_line`:
+the closed-form joints at knots along the line with the ball frame's rotation held, a cubic
+through them, the ball centre's distance from the line checked at fine samples), up to the
+approach limit plus the press depth or where the arm would first collide (e.g. the ball nears
+the table), and plans a collision-checked joint-space travel to the standoff (through
+safe-height waypoints when the move is long). A line too short to reach the target and press,
+or no IK or travel, makes the probe unreachable; a shorter line shortens the approach for that
+probe. When the nearest standoff solution has no usable line or travel, the next few
+collision-free ones (other bracket rolls and arm branches) are tried.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from __future__ import annotations
 import dataclasses as dc
 
 import numpy as np
-from pydrake.math import RotationMatrix
+from pydrake.trajectories import PiecewisePolynomial
 
 from hardprobe.frames import BALL_RADIUS, direction_vector
 from hardprobe.probing.motion import TravelPlan
@@ -25,20 +29,44 @@ from hardprobe.systems.probe_ik import ProbeIk
 #: Travel legs whose ball-centre end points are farther apart than this (m) go through the
 #: safe height above the obstacle.
 _FAR = 0.03
-#: Spacing of the differential-IK check along the probe line before a probe (m).
-_LINE_CHECK_STEP = 0.001
+#: Knot spacing of the probe line's joint-space spline (m), halved while the ball leaves the
+#: line by more than LINE_TOLERANCE, down to the last value.
+_KNOT_STEPS = (0.004, 0.002, 0.001)
+#: Largest distance (m) the spline's ball centre may leave the probe line.
+LINE_TOLERANCE = 1e-6
+#: Spacing of the spline's accuracy and collision checks along the line (m).
+_LINE_CHECK_STEP = 0.00025
+_COLLISION_CHECK_STEP = 0.001
 #: Samples per travel segment checked for collisions before moving.
 _PATH_CHECKS = 20
+#: Standoff solutions tried when the nearest has no usable line or travel.
+_TRIES = 4
+
+
+@dc.dataclass(frozen=True)
+class ProbeLine:
+    """The probe line in joint space: ``q(s)`` (rad) puts the ball centre at p_WS0 + s u for
+    s in [0, ``reach``] (m), the ball frame's rotation held; ``error`` is the largest distance
+    (m) of the ball centre from the line at the checked samples."""
+
+    spline: PiecewisePolynomial
+    reach: float
+    error: float
+
+    def q(self, s: float) -> np.ndarray | None:
+        """Joints (rad) at s (m), or None outside [0, reach]."""
+        if not -1e-12 <= s <= self.reach + 1e-12:
+            return None
+        return self.spline.value(min(max(s, 0.0), self.reach)).reshape(6)
 
 
 @dc.dataclass(frozen=True)
 class ProbePlan:
-    """How a probe moves: from the standoff point p_WS0 (W, m) along u with the ball frame's
-    rotation R_WB held, at most ``approach_limit`` (m) of ball travel before contact, reached
-    by ``travel``."""
+    """How a probe moves: from the standoff point p_WS0 (W, m) along u on ``line``, at most
+    ``approach_limit`` (m) of ball travel before contact, reached by ``travel``."""
 
     p_WS0: np.ndarray
-    R_WB: RotationMatrix
+    line: ProbeLine
     travel: TravelPlan
     approach_limit: float
 
@@ -64,32 +92,60 @@ def plan_probe(
     q_goal = ik.solve(p_WS0, u, q_start)
     if q_goal is None:
         return "no IK solution at the standoff"
-    R_WB = ik.ball_pose(q_goal).rotation()
-    reach = line_reach(ik, protocol, q_goal, p_WS0, u, R_WB)
+    plan = _plan_from(ik, protocol, q_start, q_goal, p_WS0, u)
+    if not isinstance(plan, str):
+        return plan
+    others = [q for q in ik.solutions(p_WS0, u, q_start) if np.max(np.abs(q - q_goal)) > 1e-3]
+    for q in others[: _TRIES - 1]:
+        other = _plan_from(ik, protocol, q_start, q, p_WS0, u)
+        if not isinstance(other, str):
+            return other
+    return plan
+
+
+def _plan_from(ik: ProbeIk, protocol: ProbeProtocol, q_start, q_goal, p_WS0, u) -> ProbePlan | str:
+    """The plan through the standoff joints ``q_goal`` (rad), or why it is unusable."""
     press = 1e-3 * protocol.press_depth_mm
-    if reach < 1e-3 * protocol.standoff_mm - BALL_RADIUS + press:
+    line = plan_line(ik, protocol, q_goal, p_WS0, u)
+    if line is None or line.reach < 1e-3 * protocol.standoff_mm - BALL_RADIUS + press:
         return "the probe line leaves the workspace"
     travel = plan_travel(ik, protocol, q_start, q_goal, p_WS0, u)
     if travel is None:
         return "no collision-free travel to the standoff"
-    return ProbePlan(p_WS0, R_WB, travel, min(approach_limit(protocol), reach - press))
+    return ProbePlan(p_WS0, line, travel, min(approach_limit(protocol), line.reach - press))
 
 
-def line_reach(ik: ProbeIk, protocol: ProbeProtocol, q_goal, p_WS0, u, R_WB) -> float:
-    """How far (m) the ball centre can go along the probe line, up to the approach limit plus
-    the press depth, with the arm tracking it collision-free (the ball stays ``clearance``
-    from the table: a cloud point a few mm below the true top would otherwise take the whole
-    line into the table)."""
-    q, reach = q_goal, 0.0
-    line = approach_limit(protocol) + 1e-3 * protocol.press_depth_mm
-    for s in np.arange(0.0, line + _LINE_CHECK_STEP, _LINE_CHECK_STEP):
-        q_next = ik.track(q, p_WS0 + s * u, R_WB)
-        if q_next is None or np.any(np.abs(q_next - q) > 0.2):
+def plan_line(ik: ProbeIk, protocol: ProbeProtocol, q_goal, p_WS0, u) -> ProbeLine | None:
+    """The probe line's joint-space spline from the standoff joints ``q_goal`` (rad), up to
+    the approach limit plus the press depth, cut at the first sample where the arm is not
+    collision-free (the ball stays ``clearance`` from the table: a cloud point a few mm below
+    the true top would otherwise take the whole line into the table); None when the spline
+    cannot follow the line within LINE_TOLERANCE."""
+    length = approach_limit(protocol) + 1e-3 * protocol.press_depth_mm
+    for step in _KNOT_STEPS:
+        knots = np.append(np.arange(0.0, length, step), length)
+        q = ik.line(q_goal, p_WS0, u, knots)
+        if len(q) < 4:
+            return None
+        knots = knots[: len(q)]
+        spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(knots, q.T, False)
+        samples = np.arange(0.0, knots[-1], _LINE_CHECK_STEP)
+        error = max(
+            np.linalg.norm(
+                ik.ball_pose_closed_form(spline.value(s).reshape(6))[:3, 3] - (p_WS0 + s * u)
+            )
+            for s in samples
+        )
+        if error <= LINE_TOLERANCE:
             break
-        if not ik.collision_free(q_next):
+    else:
+        return None
+    reach = 0.0
+    for s in np.append(np.arange(0.0, knots[-1], _COLLISION_CHECK_STEP), knots[-1]):
+        if not ik.collision_free(spline.value(s).reshape(6)):
             break
-        q, reach = q_next, min(s, line)
-    return reach
+        reach = float(s)
+    return ProbeLine(spline, reach, float(error))
 
 
 def plan_travel(
@@ -109,7 +165,7 @@ def plan_travel(
             (np.array([p_start[0], p_start[1], z_safe]), axis_start, q_start),
             (np.array([p_WS0[0], p_WS0[1], z_safe]), u, q_goal),
         ):
-            q_via = ik.solve(point, axis, seed, seeds=(seed,))
+            q_via = ik.solve(point, axis, seed)
             if q_via is not None:
                 waypoints.append(q_via)
     waypoints.append(np.asarray(q_goal, dtype=float))

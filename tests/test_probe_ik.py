@@ -66,20 +66,75 @@ def test_unreachable_targets(ik, name, point):
     assert ik.solve(np.asarray(point) - STANDOFF * u, u, Q_START) is None
 
 
-def test_track_keeps_the_ball_on_the_line(ik):
+def test_line_keeps_the_ball_on_the_line_and_the_rotation(ik):
     u = direction_vector("y+")
     p0 = np.array([0.1, -0.1, 0.08]) - STANDOFF * u
-    q = ik.solve(p0, u, Q_START)
-    R = ik.ball_pose(q).rotation()
-    worst = 0.0
-    for s in np.arange(0.0, 0.032, 0.0005):
-        q = ik.track(q, p0 + s * u, R)
-        assert q is not None
+    q0 = ik.solve(p0, u, Q_START)
+    R = ik.ball_pose(q0).rotation()
+    s_values = np.arange(0.0, 0.032, 0.0005)
+    rows = ik.line(q0, p0, u, s_values)
+    assert rows.shape == (len(s_values), 6)
+    assert np.allclose(rows[0], q0, atol=1e-6)
+    assert np.max(np.abs(np.diff(rows, axis=0))) < 0.05
+    for s, q in zip(s_values, rows, strict=True):
         X = ik.ball_pose(q)
-        offset = X.translation() - (p0 + s * u)
-        worst = max(worst, np.linalg.norm(offset))
-        assert np.allclose(X.rotation().matrix(), R.matrix(), atol=1e-6)
-    assert worst < 1e-4
+        assert np.linalg.norm(X.translation() - (p0 + s * u)) < 1e-9
+        assert np.allclose(X.rotation().matrix(), R.matrix(), atol=1e-9)
+
+
+def test_closed_form_branches_match_the_plant(ik):
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        X = ik.ball_pose(q)
+        assert np.allclose(ik.ball_pose_closed_form(q), X.GetAsMatrix4(), atol=1e-12)
+        branches = ik.branches(X)
+        assert any(np.allclose(np.angle(np.exp(1j * (b - q))), 0.0, atol=1e-6) for b in branches)
+        for b in branches:
+            assert np.allclose(ik.ball_pose(b).GetAsMatrix4(), X.GetAsMatrix4(), atol=1e-9)
+
+
+#: The default session's raw steak: its camera cloud's bounding box (W, m).
+STEAK_MIN = np.array([-0.0656, -0.0543, -0.0017])
+STEAK_MAX = np.array([0.0684, 0.0532, 0.0285])
+
+
+@pytest.fixture(scope="module")
+def steak_ik():
+    return ProbeIk(CellLayout(), (STEAK_MIN, STEAK_MAX))
+
+
+@pytest.mark.parametrize(
+    "point",
+    [
+        (0.0649, -0.0175, 0.0150),
+        (0.0641, -0.0016, 0.0158),
+        (0.0647, 0.0132, 0.0163),
+        (0.0644, 0.0037, 0.0183),
+        (0.0652, 0.0363, 0.0198),
+    ],
+)
+def test_low_lateral_targets_of_the_default_session_are_reachable(steak_ik, point):
+    """x- targets on the steak's camera-side face 15-20 mm up (the lowest the planner asks
+    for): reachable only with the bracket pointing down; from the start configuration the
+    local solver alone (the IK before issue 13's fix) found none of these."""
+    u = direction_vector("x-")
+    p_goal = np.asarray(point) - STANDOFF * u
+    q = steak_ik.solve(p_goal, u, Q_START)
+    assert q is not None, f"x- at {point} reported unreachable"
+    X = steak_ik.ball_pose(q)
+    assert np.linalg.norm(X.translation() - p_goal) < 1e-6
+    assert X.rotation().matrix()[:, 2] @ u > np.cos(1e-4)
+    assert steak_ik.within_limits(q) and steak_ik.collision_free(q)
+
+
+def test_a_lateral_target_below_the_brackets_reach_is_unreachable(steak_ik):
+    """The bracket's end is 10 mm below the ball centre at best, so with the 5 mm clearance a
+    lateral ball centre 13 mm above the table has no collision-free pose."""
+    u = direction_vector("x-")
+    p_goal = np.array([0.065, 0.0, 0.013]) - STANDOFF * u
+    assert steak_ik.solve(p_goal, u, Q_START) is None
+    assert steak_ik.solutions(p_goal, u, Q_START) == []
 
 
 def test_obstacle_box_blocks_the_arm_not_the_stylus():
