@@ -158,6 +158,9 @@ OLD_PROTOCOL = {
     "joint_speed_rad_s": 2.0,
     "joint_accel_rad_s2": 3.0,
 }
+#: Expected-surface stds (m) of the default session's targets (its planner: GP1's predictive
+#: std on top, the cloud's spread on the camera-side face).
+SESSION_STDS = {"z-": 0.0002, "x-": 0.001, "y-": 0.001}
 #: The simulated cell before issue 13: 1 ms plant step, R/10 ball mesh.
 OLD_CELL = "plant_config: {time_step: 0.001}\nball_resolution_hint: 0.00025\n"
 
@@ -172,6 +175,10 @@ class Setting:
     scenario: str = ""
     protocol: dict = dc.field(default_factory=dict)
     keep_renderer: bool = False
+    #: ``probes``: the expected surface's std (m) its targets carry, per direction (as the
+    #: session's planner gives them: GP1's ~0.2 mm on top, the cloud's ~1 mm on the x+ face);
+    #: None: no std, so the fixed ``approach_distance_mm`` slow zone (before issue 13).
+    surface_std: dict | None = None
 
 
 SETTINGS: dict[str, Setting] = {
@@ -209,18 +216,24 @@ SETTINGS: dict[str, Setting] = {
         OLD_PROTOCOL,
     ),
     "new_cell": Setting("the shipped cell, old protocol", "", OLD_PROTOCOL),
-    "new": Setting("the shipped defaults (cell and protocol)"),
-    "short_approach": Setting(
-        "new with a 3 mm slow zone (the phase-2 approach, at targets on the true surface)",
-        protocol={"approach_distance_mm": 3.0},
+    "fixed_zone": Setting(
+        "the shipped defaults with the fixed 10 mm slow zone of before (main's protocol)",
+        protocol={"approach_min_mm": 10.0},
+    ),
+    "new": Setting(
+        "the shipped defaults (cell and protocol; slow zone from the targets' std)",
+        surface_std=SESSION_STDS,
+    ),
+    "accel6": Setting(
+        "new with the travel at 6 rad/s^2",
+        protocol={"joint_accel_rad_s2": 6.0},
+        surface_std=SESSION_STDS,
     ),
 }
 
 #: Fixed targets of ``probes`` on the raw steak (13 x 10.5 x 2.5 cm, lean 47 kPa, fat cap
 #: 25 kPa on its +y side): (p_WT m, direction), in this order. Lateral probes 18 mm up on the
-#: camera-side and the fat-side faces, top probes on lean and fat. The order matters: the IK of a
-#: lateral standoff is seeded with the arm's configuration after the previous probe, and other
-#: lateral targets failed from these seeds ("no IK solution at the standoff").
+#: camera-side and the fat-side faces, top probes on lean and fat.
 PROBE_TARGETS: tuple[tuple[tuple[float, float, float], str], ...] = (
     ((0.065, -0.01, 0.018), "x-"),
     ((0.0, -0.01, 0.025), "z-"),
@@ -286,7 +299,10 @@ def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, target
     wall0, cpu0, robot0 = time.perf_counter(), time.process_time(), context.get_time()
     results = []
     for index, (point, direction) in enumerate(targets):
-        target = ProbeTarget(index, 1 if direction == "z-" else 2, np.array(point), direction)
+        std = None if setting.surface_std is None else setting.surface_std[direction]
+        target = ProbeTarget(
+            index, 1 if direction == "z-" else 2, np.array(point), direction, surface_std=std
+        )
         controller.GetInputPort("target").FixValue(controller_context, target)
         result = None
         while result is None or result.index != index:
@@ -374,7 +390,7 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
     print(f"load average at the end: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print()
     head = "| setting | wall s | CPU s | robot s | real-time factor | robot s / CPU s |"
-    head += " CPU x vs first | probes ok |"
+    head += " CPU x vs first | probes ok | unreachable |"
     head += " robot s/probe | " + " | ".join(PHASES) + " | max abs hardness diff vs first |"
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
@@ -384,6 +400,7 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
         probes = run["probes"]
         n = len(probes)
         ok = sum(p["status"] == "ok" for p in probes)
+        unreachable = sum(p["status"] == "unreachable" for p in probes)
         phases = [np.mean([p[f"time_{ph}_s"] for p in probes]) for ph in PHASES]
         diff = _hardness_differences(ref["probes"], probes)
         finite = diff[np.isfinite(diff)]
@@ -392,7 +409,7 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
             f"| {name} | {run['wall_s']:.1f} | {run['cpu_s']:.1f} | {run['robot_s']:.1f} | "
             f"{run['robot_s'] / run['wall_s']:.2f} | {run['robot_s'] / run['cpu_s']:.2f} | "
             f"{ref['cpu_s'] / run['cpu_s']:.2f} | "
-            f"{ok}/{n} | {run['robot_s'] / n:.2f} | "
+            f"{ok}/{n} | {unreachable} | {run['robot_s'] / n:.2f} | "
             + " | ".join(f"{v:.2f}" for v in phases)
             + f" | {worst} |"
         )

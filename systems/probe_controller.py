@@ -56,24 +56,43 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from hardprobe.frames import BALL_RADIUS, direction_vector
 from hardprobe.models.cell import CellLayout
+from hardprobe.probing.approach import slow_zone_mm
 from hardprobe.probing.faults import fault_status
 from hardprobe.probing.hardness import CONTACT_LAW_EXPONENT, curve_hardness
 from hardprobe.probing.motion import brake, line_step
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.probing.records import ProbeResult, ProbeTarget
-from hardprobe.systems.probe_ik import FIXED_SEEDS, ProbeIk
+from hardprobe.systems.probe_ik import START_Q, ProbeIk
 from hardprobe.systems.probe_planning import ProbePlan, plan_probe
 
 #: Modes of the state machine, in probe order.
-MODES: tuple[str, ...] = ("idle", "travel", "tare", "approach", "settle", "press", "retract")
+MODES: tuple[str, ...] = (
+    "idle",
+    "travel",
+    "tare",
+    "approach",
+    "backoff",
+    "settle",
+    "press",
+    "retract",
+)
 
-#: Travel ends when every joint is within this of its goal (rad) after the planned time, or
-#: this much later (s) at the latest.
+#: Travel ends when, after the planned time, every joint is within _ARRIVED_RAD (rad) of its
+#: goal and moves slower than _SETTLED_RAD_S (rad/s, from consecutive measured positions) on
+#: _SETTLED_PERIODS consecutive periods, or _ARRIVAL_GRACE_S (s) later at the latest.
 _ARRIVED_RAD = 2e-3
+_SETTLED_RAD_S = 0.01
+_SETTLED_PERIODS = 5
 _ARRIVAL_GRACE_S = 1.0
+#: A contact that stopped farther than _OVERSHOOT_M (m) past its crossing (a surface nearer
+#: than the slow zone, met at the fast speed) backs off to _BACKOFF_M (m) before the crossing
+#: and approaches again at the slow speed: the crossing read at speed is late (0.24 mm at
+#: 50 mm/s, measured) and its curve's slope 4 % high.
+_OVERSHOOT_M = 1e-4
+_BACKOFF_M = 2e-3
 #: Phase names of the result's times (``extra["time_<phase>_s"]``): holding for a sample
 #: counts as pressing.
-_PHASE_OF_MODE = {"settle": "press"}
+_PHASE_OF_MODE = {"settle": "press", "backoff": "approach"}
 
 
 @dc.dataclass(frozen=True)
@@ -84,7 +103,7 @@ class ProbeControllerConfig:
     penetration estimate (:data:`CONTACT_LAW_EXPONENT`: 2 in the sim, 1.5 on the real cell)."""
 
     cell: CellLayout = CellLayout()
-    q_start: tuple[float, ...] = FIXED_SEEDS[0]
+    q_start: tuple[float, ...] = START_Q
     period: float = 0.002
     contact_law_exponent: float = CONTACT_LAW_EXPONENT["sim"]
 
@@ -125,7 +144,11 @@ class ControllerState:
 
     The probe in hand: ``target``, the ``obstacle`` box its IK avoids, its ``plan`` and
     ``t_start``; the motion: ``q_cmd`` (rad) and the ball centre's distance ``s_cmd`` (m) from
-    p_WS0 along u with its speed ``v_cmd`` (m/s); the mode's clock: ``mode``, ``t_mode``,
+    p_WS0 along u with its speed ``v_cmd`` (m/s), the approach's slow zone ``slow_mm`` (mm) and the
+    distance ``s_slow`` (m) from which it approaches slowly;
+    the travel's arrival check (the last measured joints ``q_meas_prev`` and how many periods in
+    a row the arm has been ``settled``);
+    the mode's clock: ``mode``, ``t_mode``,
     ``phase_times`` and the force ``buffer`` of the mode; the measurement (``record``); how it
     ends (``ending``) and the last finished probe (``last_index``, ``result``).
     """
@@ -141,6 +164,11 @@ class ControllerState:
     phase_times: tuple[tuple[str, float], ...] = ()
     s_cmd: float = 0.0
     v_cmd: float = 0.0
+    slow_mm: float = 0.0
+    s_slow: float = 0.0
+    backoffs: int = 0
+    q_meas_prev: np.ndarray | None = None
+    settled: int = 0
     buffer: tuple[float, ...] = ()
     record: PressRecord = PressRecord()
     ending: str = ""
@@ -315,6 +343,7 @@ class ProbeController(LeafSystem):
             "travel": self._travel,
             "tare": self._tare,
             "approach": self._approach,
+            "backoff": self._backoff,
             "settle": self._settle,
             "press": self._press,
             "retract": self._retract,
@@ -329,6 +358,7 @@ class ProbeController(LeafSystem):
     def _start(
         self, s: ControllerState, t, q_meas, target: ProbeTarget, obstacle: tuple | None
     ) -> ControllerState:
+        slow_mm = slow_zone_mm(self._protocol, target.surface_std)
         fresh = ControllerState(
             mode="idle",
             q_cmd=s.q_cmd,
@@ -337,6 +367,8 @@ class ProbeController(LeafSystem):
             obstacle=obstacle,
             t_start=t,
             t_mode=t,
+            slow_mm=slow_mm,
+            s_slow=1e-3 * (self._protocol.standoff_mm - slow_mm) - BALL_RADIUS,
             result=s.result,
         )
         plan = plan_probe(self._ik_for(obstacle), self._protocol, q_meas, target)
@@ -349,12 +381,15 @@ class ProbeController(LeafSystem):
         travel = s.plan.travel
         elapsed = t - s.t_mode
         q_cmd = travel.position(elapsed)
-        arrived = np.max(np.abs(q_meas - travel.waypoints[-1])) < _ARRIVED_RAD
-        if elapsed >= travel.duration and (
-            arrived or elapsed >= travel.duration + _ARRIVAL_GRACE_S
-        ):
-            return self._enter(dc.replace(s, q_cmd=q_cmd, s_cmd=0.0, v_cmd=0.0), "tare", t)
-        return dc.replace(s, q_cmd=q_cmd)
+        still = s.q_meas_prev is not None and (
+            np.max(np.abs(q_meas - s.q_meas_prev)) < _SETTLED_RAD_S * self._period
+        )
+        near = np.max(np.abs(q_meas - travel.waypoints[-1])) < _ARRIVED_RAD
+        settled = s.settled + 1 if still and near and elapsed >= travel.duration else 0
+        if settled >= _SETTLED_PERIODS or elapsed >= travel.duration + _ARRIVAL_GRACE_S:
+            s = dc.replace(s, q_cmd=q_cmd, s_cmd=0.0, v_cmd=0.0, q_meas_prev=None, settled=0)
+            return self._enter(s, "tare", t)
+        return dc.replace(s, q_cmd=q_cmd, q_meas_prev=q_meas.copy(), settled=settled)
 
     def _tare(self, s: ControllerState, t, _q_meas, raw_force) -> ControllerState:
         p = self._protocol
@@ -377,7 +412,7 @@ class ProbeController(LeafSystem):
                 return self._enter(s.recorded(step=0, contact=contact), "settle", t)
         else:
             s = s.recorded(above=0, crossing=None)
-        slow_from = 1e-3 * (p.standoff_mm - p.approach_distance_mm) - BALL_RADIUS
+        slow_from = s.s_slow
         limit = s.plan.approach_limit
         if s.s_cmd >= limit:
             return self._enter(dc.replace(s, ending="no_contact"), "retract", t)
@@ -387,16 +422,21 @@ class ProbeController(LeafSystem):
             reach_slow = math.sqrt(slow * slow + 2 * accel * (slow_from - s.s_cmd))
             speed = min(1e-3 * p.fast_speed_mm_s, reach_slow)
         s_cmd, v_cmd = line_step(s.s_cmd, s.v_cmd, limit, speed, accel, self._period)
-        return self._move_to(s, s_cmd, v_cmd, u, t)
+        return self._move_to(s, s_cmd, v_cmd, t)
 
     def _settle(self, s: ControllerState, t, q_meas, force) -> ControllerState:
         p = self._protocol
         u = direction_vector(s.target.direction)
         if s.v_cmd != 0.0:
             s_cmd, v_cmd = brake(s.s_cmd, s.v_cmd, 1e-3 * p.stop_accel_mm_s2, self._period)
-            s = self._move_to(s, s_cmd, v_cmd, u, t)
+            s = self._move_to(s, s_cmd, v_cmd, t)
             if s.mode != "settle":
                 return s
+        r = s.record
+        s_crossing = float((r.crossing - s.plan.p_WS0) @ u)
+        if r.step == 0 and s.v_cmd == 0.0 and s.s_cmd - s_crossing > _OVERSHOOT_M:
+            s = dc.replace(s, s_slow=max(0.0, s_crossing - _BACKOFF_M), backoffs=s.backoffs + 1)
+            return self._enter(s.recorded(above=0, crossing=None, contact=None), "backoff", t)
         buffer = (*s.buffer, force)
         s = dc.replace(s, buffer=buffer)
         n = p.settle_window
@@ -408,7 +448,6 @@ class ProbeController(LeafSystem):
         settled = abs(recent - previous) < p.settle_tolerance_n + p.settle_relative * abs(recent)
         if not settled and held < p.settle_max_s:
             return s
-        r = s.record
         d_mm = 1e3 * float((self._ik_for(s.obstacle).ball_center(q_meas) - r.crossing) @ u)
         s = s.recorded(
             samples_d=(*r.samples_d, d_mm),
@@ -432,14 +471,29 @@ class ProbeController(LeafSystem):
             1e-3 * p.line_accel_mm_s2,
             self._period,
         )
-        s = self._move_to(s, s_cmd, v_cmd, u, t)
+        s = self._move_to(s, s_cmd, v_cmd, t)
         if s.mode == "press" and s_cmd >= goal:
             return self._enter(s, "settle", t)
         return s
 
+    def _backoff(self, s: ControllerState, t, _q_meas, _force) -> ControllerState:
+        """Back along the line to ``s_slow`` (after a contact met at speed), then approach."""
+        p = self._protocol
+        s_cmd, v_cmd = line_step(
+            s.s_cmd,
+            s.v_cmd,
+            s.s_slow,
+            1e-3 * p.retract_speed_mm_s,
+            1e-3 * p.stop_accel_mm_s2,
+            self._period,
+        )
+        s = self._move_to(s, s_cmd, v_cmd, t)
+        if s.mode == "backoff" and s_cmd == s.s_slow and v_cmd == 0.0:
+            return self._enter(s, "approach", t)
+        return s
+
     def _retract(self, s: ControllerState, t, _q_meas, _force) -> ControllerState:
         p = self._protocol
-        u = direction_vector(s.target.direction)
         s_cmd, v_cmd = line_step(
             s.s_cmd,
             s.v_cmd,
@@ -448,17 +502,16 @@ class ProbeController(LeafSystem):
             1e-3 * p.stop_accel_mm_s2,
             self._period,
         )
-        s = self._move_to(s, s_cmd, v_cmd, u, t)
+        s = self._move_to(s, s_cmd, v_cmd, t)
         if s.mode == "retract" and s_cmd <= 0.0:
             return self._finish(self._enter(s, "idle", t), t)
         return s
 
-    def _move_to(self, s: ControllerState, s_cmd: float, v_cmd: float, u, t) -> ControllerState:
-        """Commands the ball centre to s_cmd (m, moving at v_cmd m/s) along the line; if the
-        differential IK fails, the probe ends ``fault:ik_lost`` (retracting first unless it is
-        already retracting)."""
-        plan = s.plan
-        q = self._ik_for(s.obstacle).track(s.q_cmd, plan.p_WS0 + s_cmd * u, plan.R_WB)
+    def _move_to(self, s: ControllerState, s_cmd: float, v_cmd: float, t) -> ControllerState:
+        """Commands the ball centre to s_cmd (m, moving at v_cmd m/s) along the line (the plan's
+        joint-space spline); past the line's end the probe ends ``fault:ik_lost`` (retracting
+        first unless it is already retracting)."""
+        q = s.plan.line.q(s_cmd)
         if q is not None:
             return dc.replace(s, q_cmd=q, s_cmd=s_cmd, v_cmd=v_cmd)
         s = dc.replace(s, ending=fault_status("ik_lost"), v_cmd=0.0)
@@ -482,6 +535,9 @@ class ProbeController(LeafSystem):
         if status == "ok" and d.size != p.n_samples:
             status = "timeout"
         extra: dict = {
+            "approach_slow_mm": s.slow_mm,
+            "approach_backoffs": s.backoffs,
+            "line_error_um": 1e6 * s.plan.line.error if s.plan is not None else None,
             "tare_n": r.tare,
             "force_max_n": r.force_max,
             "unsettled_samples": r.unsettled,

@@ -235,3 +235,33 @@ def test_timeout_retracts_and_ends_the_probe(tmp_path):
 def test_bad_period_raises():
     with pytest.raises(ValueError, match="period"):
         ProbeController(ProbeControllerConfig(period=0.0))
+
+
+@pytest.fixture(scope="module")
+def wrong_surface(tmp_path_factory):
+    """A z- target on the block's top with a 2 mm slow zone (std 0), expected right, 5 mm
+    too high (the surface is farther) and 5 mm too low (nearer: met at the fast speed)."""
+    sdf = write_block(tmp_path_factory.mktemp("wrong") / "block.sdf", 3.0e6)
+    cell = Cell(make_scenario(sdf))
+    out = {}
+    for index, offset in enumerate((0.0, 0.005, -0.005)):
+        point = np.array(FACE_TARGETS["z-"]) + np.array([0.0, 0.0, offset])
+        out[offset] = cell.probe(ProbeTarget(index, 1, point, "z-", surface_std=0.0))
+    return out
+
+
+@pytest.mark.parametrize("offset", [0.005, -0.005])
+def test_a_wrong_expected_surface_is_still_caught_at_the_threshold(wrong_surface, offset):
+    right, wrong = wrong_surface[0.0], wrong_surface[offset]
+    assert right.status == wrong.status == "ok"
+    assert right.extra["approach_slow_mm"] == wrong.extra["approach_slow_mm"] == 2.0
+    # The nearer surface is met at the fast speed, read late (0.24 mm deep at 50 mm/s), so the
+    # controller backs off and approaches it again slowly.
+    assert wrong.extra["approach_backoffs"] == (1 if offset < 0 else 0)
+    assert right.extra["approach_backoffs"] == 0
+    assert abs(wrong.contact_point[2] - right.contact_point[2]) < 1e-4
+    assert wrong.hardness_n_per_mm == pytest.approx(right.hardness_n_per_mm, rel=0.02)
+    assert abs(wrong.displacement_mm[0]) < 0.1
+    # The farther surface costs 5 mm more at the slow 5 mm/s.
+    if offset > 0:
+        assert wrong.extra["time_approach_s"] > right.extra["time_approach_s"] + 0.9

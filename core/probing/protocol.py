@@ -17,8 +17,11 @@ class ProbeProtocol:
     """Approach, contact, press and limits of one probe.
 
     Geometry along the probe line: the ball centre starts ``standoff_mm`` back from the target
-    point; it moves at the travel-side ``fast_speed_mm_s`` until the ball's surface is
-    ``approach_distance_mm`` from the expected surface, then at ``approach_speed_mm_s``.
+    point; it moves at the travel-side ``fast_speed_mm_s`` until the ball's surface is the slow
+    zone's length from the expected surface, then at ``approach_speed_mm_s``. The slow zone is
+    ``approach_sigmas`` stds of the target's expected surface plus ``approach_margin_mm``, at
+    least ``approach_min_mm`` (:func:`hardprobe.probing.approach.slow_zone_mm`), or
+    ``approach_distance_mm`` for a target without a std.
     Contact is a tared force above ``contact_threshold_n`` on ``debounce_samples`` consecutive
     readings. The press then goes ``press_depth_mm`` further in ``press_step_mm`` steps, each
     held until the force settles (two consecutive ``settle_window`` means differ by less than
@@ -56,6 +59,9 @@ class ProbeProtocol:
     standoff_mm: float = 15.0
     approach_speed_mm_s: float = 5.0
     approach_distance_mm: float = 10.0
+    approach_sigmas: float = 3.0
+    approach_margin_mm: float = 1.0
+    approach_min_mm: float = 2.0
     fast_speed_mm_s: float = 50.0
     retract_speed_mm_s: float = 100.0
     line_accel_mm_s2: float = 500.0
@@ -87,8 +93,9 @@ class ProbeProtocol:
                 f"press_depth_mm ({self.press_depth_mm}) must be a whole number of "
                 f"press_step_mm ({self.press_step_mm})"
             )
-        if self.approach_distance_mm > self.standoff_mm:
-            raise ValueError("approach_distance_mm must not exceed standoff_mm")
+        for name in ("approach_distance_mm", "approach_min_mm"):
+            if getattr(self, name) > self.standoff_mm:
+                raise ValueError(f"{name} must not exceed standoff_mm")
 
     @property
     def n_steps(self) -> int:

@@ -30,6 +30,9 @@ class ProbeTarget:
         point: expected surface point p_WT (m), shape (3,).
         direction: one of ``x+ x- y+ y- z-`` (the stylus motion).
         cloud_index: row of the raw cloud T0 this target came from (phase 2), else None.
+        surface_std: standard deviation (m) of the expected surface point along the
+            direction (GP1's predictive std, the cloud's spread), or None when unknown; it
+            sets the approach's slow zone (:func:`hardprobe.probing.approach.slow_zone_mm`).
     """
 
     index: int
@@ -37,6 +40,7 @@ class ProbeTarget:
     point: np.ndarray
     direction: str
     cloud_index: int | None = None
+    surface_std: float | None = None
 
     def __post_init__(self) -> None:
         if self.direction not in DIRECTION_NAMES:
@@ -47,6 +51,11 @@ class ProbeTarget:
         if not np.all(np.isfinite(point)):
             raise ValueError(f"target point must be finite, got {point}")
         object.__setattr__(self, "point", point)
+        if self.surface_std is not None:
+            std = float(self.surface_std)
+            if not (math.isfinite(std) and std >= 0.0):
+                raise ValueError(f"surface_std must be a finite std >= 0 (m), got {std}")
+            object.__setattr__(self, "surface_std", std)
 
 
 @dataclass(frozen=True)
