@@ -75,6 +75,7 @@ from hardprobe.planning.strategies import (
     pick,
 )
 from hardprobe.planning.surface import top_surface_mask
+from hardprobe.probing.approach import cloud_spread
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.probing.records import MEASURED_STATUSES, ProbeResult, ProbeTarget, usable
 
@@ -454,8 +455,18 @@ class TwoLayerGpPlanner:
             point=positions[j],
             direction=str(directions[j]),
             cloud_index=None if phase == 1 else j,
+            surface_std=self._surface_std(phase, j, positions[j], str(directions[j]), std),
         )
         return target, j
+
+    def _surface_std(self, phase: int, j: int, point, direction: str, std) -> float | None:
+        """Std (m) of a target's expected surface along its direction: GP1's predictive std
+        for ``z-`` (at E1 in phase 1), the cloud's spread about it for lateral targets."""
+        if phase == 1:
+            return float(std[j])
+        if direction == "z-":
+            return float(self._gp1.predict(np.asarray(point, dtype=float)[None, :2])[1][0])
+        return cloud_spread(self._cloud, point, direction_vector(direction))
 
     def next_target(self) -> ProbeTarget | None:
         """The pending target (the same until it is answered), or the next one; None when done."""
