@@ -17,15 +17,20 @@ Protocol (docs/design.md §4, :class:`hardprobe.probing.protocol.ProbeProtocol`)
 target (an ``index`` different from the last handled one) is planned by
 :func:`hardprobe.systems.probe_planning.plan_probe` (standoff IK, probe line, travel); an
 unreachable one ends ``unreachable`` at once, without moving. Otherwise: travel in joint space
-(:class:`hardprobe.probing.motion.TravelPlan`); tare the force at the
-standoff; approach along the line (fast, then ``approach_speed_mm_s`` over the last
-``approach_distance_mm``) until the tared force exceeds the threshold on
-``debounce_samples`` consecutive readings; record the contact point p_WC = ball centre + R u
-at the first of those readings; hold, take the contact sample, then press ``n_steps`` steps
+(:class:`hardprobe.probing.motion.TravelPlan`) until the arm is still at the standoff; tare the
+force there; approach along the line (fast, then ``approach_speed_mm_s`` over the slow zone,
+:func:`hardprobe.probing.approach.slow_zone_mm` of the target's ``surface_std``) until the
+tared force exceeds the threshold on ``debounce_samples`` consecutive readings; record the
+contact point p_WC = ball centre + R u at the first of those readings; a contact met at the
+fast speed (stopped more than 0.1 mm past it) backs off 2 mm and approaches again slowly
+(``backoff``); hold, take the contact sample, then press ``n_steps`` steps
 of ``press_step_mm`` relative to the contact, each held until the force settles; retract to
-the standoff and publish the result. Displacements are the ball centre's travel along u since
-the contact, from the *measured* joint positions by forward kinematics (mm). Limits end a
-probe ``overload`` (retract at once), ``no_contact`` or ``timeout``.
+the standoff and publish the result. Every line motion commands the joints of the plan's
+joint-space spline at the ball's distance along the line
+(:class:`hardprobe.systems.probe_planning.ProbeLine`: no IK while moving). Displacements are
+the ball centre's travel along u since the contact, from the *measured* joint positions by
+forward kinematics (mm). Limits end a probe ``overload`` (retract at once), ``no_contact`` or
+``timeout``.
 
 Details: the debounce and the tare count controller periods (one force reading each); line
 motions ramp at ``line_accel_mm_s2`` so the stylus's inertia does not read as force; the
@@ -144,13 +149,13 @@ class ControllerState:
 
     The probe in hand: ``target``, the ``obstacle`` box its IK avoids, its ``plan`` and
     ``t_start``; the motion: ``q_cmd`` (rad) and the ball centre's distance ``s_cmd`` (m) from
-    p_WS0 along u with its speed ``v_cmd`` (m/s), the approach's slow zone ``slow_mm`` (mm) and the
-    distance ``s_slow`` (m) from which it approaches slowly;
-    the travel's arrival check (the last measured joints ``q_meas_prev`` and how many periods in
-    a row the arm has been ``settled``);
-    the mode's clock: ``mode``, ``t_mode``,
-    ``phase_times`` and the force ``buffer`` of the mode; the measurement (``record``); how it
-    ends (``ending``) and the last finished probe (``last_index``, ``result``).
+    p_WS0 along u with its speed ``v_cmd`` (m/s); the approach's slow zone ``slow_mm`` (mm),
+    the distance ``s_slow`` (m) from which it is slow and how often it backed off a contact
+    met at speed (``backoffs``); the travel's arrival check (the last measured joints
+    ``q_meas_prev``, how many periods in a row the arm has been ``settled``); the mode's clock:
+    ``mode``, ``t_mode``, ``phase_times`` and the force ``buffer`` of the mode; the measurement
+    (``record``); how it ends (``ending``) and the last finished probe (``last_index``,
+    ``result``).
     """
 
     mode: str = "idle"

@@ -1,11 +1,14 @@
-"""IK per probe direction: standoff pose accuracy, unreachable targets, the Cartesian line."""
+"""IK per probe direction: standoff pose accuracy, unreachable targets, the closed-form branches,
+the probe line and its joint-space spline."""
 
 import numpy as np
 import pytest
 
 from hardprobe.frames import direction_vector
 from hardprobe.models.cell import CellLayout
+from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.systems.probe_ik import ProbeIk
+from hardprobe.systems.probe_planning import LINE_TOLERANCE, plan_line
 
 #: A 20 x 20 x 12 cm box on the table. With the default base (x = -0.40 m, yawed pi) the
 #: x+ direction (stylus pointing away from the base) is reachable only for faces at x >~ 0,
@@ -108,7 +111,7 @@ def steak_ik():
     "point",
     [
         (0.0649, -0.0175, 0.0150),
-        (0.0641, -0.0016, 0.0158),
+        (0.0645, -0.0126, 0.0165),
         (0.0647, 0.0132, 0.0163),
         (0.0644, 0.0037, 0.0183),
         (0.0652, 0.0363, 0.0198),
@@ -158,3 +161,20 @@ def test_bad_input_raises(ik):
         ProbeIk(CellLayout(), (BOX_MAX, BOX_MIN))
     with pytest.raises(ValueError, match="aabb_min, aabb_max"):
         ProbeIk(CellLayout(), (1.0, 2.0))
+
+
+def test_probe_line_spline_stays_on_the_line(ik):
+    protocol = ProbeProtocol()
+    u = direction_vector("x-")
+    p0 = np.array([0.2, 0.0, 0.08]) - STANDOFF * u
+    q0 = ik.solve(p0, u, Q_START)
+    line = plan_line(ik, protocol, q0, p0, u)
+    assert line is not None and line.error <= LINE_TOLERANCE
+    assert line.reach > 0.03
+    assert np.allclose(line.q(0.0), q0, atol=1e-9)
+    R = ik.ball_pose(q0).rotation().matrix()
+    for s in np.random.default_rng(0).uniform(0.0, line.reach, 50):
+        X = ik.ball_pose(line.q(s))
+        assert np.linalg.norm(X.translation() - (p0 + s * u)) < LINE_TOLERANCE
+        assert np.allclose(X.rotation().matrix(), R, atol=1e-6)
+    assert line.q(line.reach + 1e-4) is None and line.q(-1e-4) is None
