@@ -217,16 +217,16 @@ SETTINGS: dict[str, Setting] = {
     ),
     "new_cell": Setting("the shipped cell, old protocol", "", OLD_PROTOCOL),
     "fixed_zone": Setting(
-        "the shipped defaults with the fixed 10 mm slow zone of before (main's protocol)",
-        protocol={"approach_min_mm": 10.0},
+        "the shipped defaults with main's protocol (fixed 10 mm slow zone, 3 rad/s^2)",
+        protocol={"approach_min_mm": 10.0, "joint_accel_rad_s2": 3.0},
     ),
     "new": Setting(
         "the shipped defaults (cell and protocol; slow zone from the targets' std)",
         surface_std=SESSION_STDS,
     ),
-    "accel6": Setting(
-        "new with the travel at 6 rad/s^2",
-        protocol={"joint_accel_rad_s2": 6.0},
+    "accel3": Setting(
+        "new with the travel at 3 rad/s^2 (before the arrival check)",
+        protocol={"joint_accel_rad_s2": 3.0},
         surface_std=SESSION_STDS,
     ),
 }
@@ -268,6 +268,7 @@ def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, target
 
     from hardprobe.perception import SegmentationConfig
     from hardprobe.probing.records import ProbeTarget
+    from hardprobe.station.session import probe_controller_config
     from hardprobe.station.sim_station import make_sim_station, stop_rendering
     from hardprobe.systems.object_cloud_camera import ObjectCloudCamera
     from hardprobe.systems.probe_controller import ProbeController
@@ -277,9 +278,11 @@ def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, target
     builder = DiagramBuilder()
     station = builder.AddSystem(make_sim_station(scenario))
     camera = builder.AddSystem(
-        ObjectCloudCamera(SegmentationConfig(camera_position=tuple(scenario.camera.position)))
+        ObjectCloudCamera(SegmentationConfig(camera_position=scenario.camera_position()))
     )
-    controller = builder.AddSystem(ProbeController(scenario, protocol=protocol_of(setting)))
+    controller = builder.AddSystem(
+        ProbeController(probe_controller_config(scenario), protocol=protocol_of(setting))
+    )
     builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())
     builder.Connect(camera.get_output_port(), controller.GetInputPort("object_cloud"))
     for name in ("ur5e.position_measured", "stylus.force"):
@@ -328,15 +331,16 @@ def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, target
 
 def run_session_setting(setting: Setting, args, folder: Path) -> dict:
     """The whole session (``hardprobe simulate``) under ``setting``; its times and probes."""
-    from hardprobe.station import session as session_module
-    from hardprobe.station.session import SessionConfig, run_session
+    from hardprobe.station import runner
+    from hardprobe.station.runner import run_session
+    from hardprobe.station.session import SessionConfig
 
     scenario = scenario_of(setting, args.object, args.load_cell_noise)
     config = SessionConfig(num1=args.num1, num2=args.num2, protocol=protocol_of(setting))
     cpu0 = time.process_time()
     with contextlib.ExitStack() as stack:
         if setting.keep_renderer:
-            stack.enter_context(mock.patch.object(session_module, "stop_rendering", _keep))
+            stack.enter_context(mock.patch.object(runner, "stop_rendering", _keep))
         run_session(scenario, config, folder, object_name=args.object, progress=False)
     cpu = time.process_time() - cpu0
     session = read_session(folder)
