@@ -7,11 +7,14 @@
 # it. Load the hardware part with hardprobe.hardware.config.load_hardware_config(path); the other
 # scenario sections (object, arm, ...) keep their defaults here.
 # Probe protocol: the real cell runs the same ProbeProtocol as the simulated one
-# (core/probing/protocol.py): travel at 3 rad/s and 3 rad/s^2, approach at 5 mm/s over the last
-# 10 mm, press steps at 8 mm/s, retract at 100 mm/s. All are within the UR5e's published limits
-# (180 deg/s per joint, 1 m/s at the TCP) and below max_joint_speed here, but none has been run
-# on the hardware yet; a slower protocol for this file needs a protocol section in
-# HardwareConfig, which does not exist (issue 13).
+# (core/probing/protocol.py): travel at 3 rad/s and 6 rad/s^2 (the tare waits until every joint
+# is still), approach at 50 mm/s then 5 mm/s over a slow zone of 3 std of the expected surface
+# + 1 mm (>= 2 mm), press steps at 8 mm/s, retract at 100 mm/s. The speeds are within the
+# UR5e's published limits (180 deg/s per joint, 1 m/s at the TCP) and below max_joint_speed
+# here, but none has been run on the hardware yet. Until they are, run the cell slower with a
+# session spec (docs/design.md section 11), e.g.
+#   session: {protocol: {joint_accel_rad_s2: 3.0, approach_min_mm: 10.0}}
+# This file holds no protocol section: HardwareConfig has none (issue 13, not done).
 driver: hardware
 hardware:
   # Station I/O period (s): robot polling, servoJ commands and force publishing, 125 Hz.

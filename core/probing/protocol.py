@@ -36,10 +36,11 @@ class ProbeProtocol:
 
     Speeds (issue 13), within the UR5e's published limits (180 deg/s = pi rad/s per joint,
     1 m/s TCP): travel at 3 rad/s, press steps at 8 mm/s, the retract at 100 mm/s. The approach
-    keeps 5 mm/s over its last ``approach_distance_mm``: the stop at contact must end within
-    0.1 mm of the crossing. The travel keeps 3 rad/s^2: at 6 rad/s^2 the arm still vibrated
-    after arriving (within 2 mrad) and the tared force read a contact at the standoff of a
-    lateral probe (measured in the sim). Measured with ``python -m benchmarks.speed probes``
+    keeps 5 mm/s over its slow zone: the stop at contact must end within 0.1 mm of the crossing.
+    The travel accelerates at 6 rad/s^2: the controller tares only once the arm is still (every
+    joint under 0.01 rad/s for 5 periods); without that check the arm still vibrated after
+    arriving and the tared force read a contact at the standoff of a lateral probe (measured in
+    the sim), so 3 rad/s^2 was kept before. Measured with ``python -m benchmarks.speed``
     against the earlier 4 mm/s press, 20 mm/s retract, 2 rad/s travel and 100 mm/s^2 line
     acceleration (README, "Speed").
     """
@@ -72,7 +73,7 @@ class ProbeProtocol:
     min_fit_samples: int = 3
     safe_clearance_m: float = 0.08
     joint_speed_rad_s: float = 3.0
-    joint_accel_rad_s2: float = 3.0
+    joint_accel_rad_s2: float = 6.0
 
     def __post_init__(self) -> None:
         self.validate()
