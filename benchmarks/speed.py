@@ -368,9 +368,19 @@ def _keep(station, root_context) -> None:
 
 
 def _hardness_differences(reference: list[dict], other: list[dict]) -> np.ndarray:
-    """Relative hardness difference (other / reference - 1) per probe where both are ok."""
+    """Relative hardness difference (other / reference - 1) per probe of ``other`` where both
+    are ok: against the reference probe at the same target (to 0.1 mm) when the probes name
+    their targets (sessions, whose order may differ), else the one at the same position."""
+    if all("target" in p for p in (*reference, *other)):
+        at = {tuple(np.round(p["target"], 4)): p for p in reference}
+        pairs = [(at.get(tuple(np.round(p["target"], 4))), p) for p in other]
+    else:
+        pairs = list(zip(reference, other, strict=False))
     out = []
-    for a, b in zip(reference, other, strict=False):
+    for a, b in pairs:
+        if a is None:
+            out.append(math.nan)
+            continue
         ka, kb = a["hardness_n_per_mm"], b["hardness_n_per_mm"]
         ok = a["status"] == b["status"] == "ok" and math.isfinite(ka) and math.isfinite(kb)
         out.append(kb / ka - 1.0 if ok else math.nan)
@@ -391,7 +401,8 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
     print(
         f"command: {' '.join([Path(sys.executable).name, '-m', 'benchmarks.speed', *sys.argv[1:]])}"
     )
-    print(f"load average at the end: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    if not any(a.startswith("--table-from") for a in sys.argv[1:]):
+        print(f"load average at the end: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print()
     head = "| setting | wall s | CPU s | robot s | real-time factor | robot s / CPU s |"
     head += " CPU x vs first | probes ok | unreachable |"
@@ -433,7 +444,8 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
             k = p["hardness_n_per_mm"]
             text = f"{k:.4f}" if math.isfinite(k) else f"{p['status']} {p.get('reason', '')}"
             if name != names[0] and i < len(ref["probes"]):
-                d = _hardness_differences([ref["probes"][i]], [p])[0]
+                same = ref["probes"] if "target" in p else [ref["probes"][i]]
+                d = _hardness_differences(same, [p])[0]
                 if math.isfinite(d):
                     text += f" ({100 * d:+.2f} %)"
             cells.append(text)
@@ -458,7 +470,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--load-cell-noise", action="store_true", help="keep the load-cell noise")
     parser.add_argument("--json", type=Path, help="also write the runs to this JSON file")
+    parser.add_argument(
+        "--table-from", type=Path, help="print the table of a --json file of an earlier run"
+    )
     args = parser.parse_args(argv)
+    if args.table_from is not None:
+        saved = json.loads(args.table_from.read_text())
+        print_table(list(saved["runs"]), saved["runs"], saved["machine"])
+        return 0
     started = _machine()
     for name in args.settings:
         print(f"{name}: {SETTINGS[name].description}", flush=True)
