@@ -21,10 +21,10 @@ unreachable one ends ``unreachable`` at once, without moving. Otherwise: travel 
 force there; approach along the line (fast, then ``approach_speed_mm_s`` over the slow zone,
 :func:`hardprobe.probing.approach.slow_zone_mm` of the target's ``surface_std``) until the
 tared force exceeds the threshold on ``debounce_samples`` consecutive readings; record the
-contact point p_WC = ball centre + R u at the first of those readings; a contact met at the
-fast speed (stopped more than 0.1 mm past it) backs off 2 mm and approaches again slowly
-(``backoff``); hold, take the contact sample, then press ``n_steps`` steps
-of ``press_step_mm`` relative to the contact, each held until the force settles; retract to
+contact point p_WC = ball centre + R u at the first of those readings; a contact crossed
+faster than the approach speed (a surface nearer than expected) backs off 2 mm and approaches
+again slowly (``backoff``); hold, take the contact sample, then press ``n_steps`` steps of
+``press_step_mm`` relative to the contact, each held until the force settles; retract to
 the standoff and publish the result. Every line motion commands the joints of the plan's
 joint-space spline at the ball's distance along the line
 (:class:`hardprobe.systems.probe_planning.ProbeLine`: no IK while moving). Displacements are
@@ -89,11 +89,11 @@ _ARRIVED_RAD = 2e-3
 _SETTLED_RAD_S = 0.01
 _SETTLED_PERIODS = 5
 _ARRIVAL_GRACE_S = 1.0
-#: A contact that stopped farther than _OVERSHOOT_M (m) past its crossing (a surface nearer
-#: than the slow zone, met at the fast speed) backs off to _BACKOFF_M (m) before the crossing
-#: and approaches again at the slow speed: the crossing read at speed is late (0.24 mm at
-#: 50 mm/s, measured) and its curve's slope 4 % high.
-_OVERSHOOT_M = 1e-4
+#: A contact crossed at a commanded speed above _FAST_FACTOR times the approach speed (a
+#: surface nearer than the slow zone) backs off to _BACKOFF_M (m) before the crossing and
+#: approaches again at the slow speed: the crossing read at 50 mm/s is late (0.24 mm,
+#: measured) and its curve's slope 4 % high.
+_FAST_FACTOR = 1.05
 _BACKOFF_M = 2e-3
 #: Phase names of the result's times (``extra["time_<phase>_s"]``): holding for a sample
 #: counts as pressing.
@@ -127,14 +127,16 @@ class ControllerStatus:
 
 @dc.dataclass(frozen=True)
 class PressRecord:
-    """What a probe measured so far: the tare (N), the debounce count and the ball centre at
-    its first reading (``crossing``, W, m), the contact point p_WC, the press step, the
+    """What a probe measured so far: the tare (N), the debounce count, the ball centre at
+    its first reading (``crossing``, W, m) and the commanded speed then (``crossing_speed``,
+    m/s), the contact point p_WC, the press step, the
     (displacement mm, force N) samples, how many of them did not settle, the largest tared
     force (N)."""
 
     tare: float = 0.0
     above: int = 0
     crossing: np.ndarray | None = None
+    crossing_speed: float = 0.0
     contact: np.ndarray | None = None
     step: int = 0
     samples_d: tuple[float, ...] = ()
@@ -410,8 +412,10 @@ class ProbeController(LeafSystem):
         r = s.record
         u = direction_vector(s.target.direction)
         if force > p.contact_threshold_n:
-            crossing = r.crossing if r.above > 0 else self._ik_for(s.obstacle).ball_center(q_meas)
-            s = s.recorded(above=r.above + 1, crossing=crossing)
+            if r.above == 0:
+                crossing = self._ik_for(s.obstacle).ball_center(q_meas)
+                s = s.recorded(crossing=crossing, crossing_speed=s.v_cmd)
+            s = s.recorded(above=r.above + 1)
             if s.record.above >= p.debounce_samples:
                 contact = s.record.crossing + BALL_RADIUS * u
                 return self._enter(s.recorded(step=0, contact=contact), "settle", t)
@@ -438,10 +442,12 @@ class ProbeController(LeafSystem):
             if s.mode != "settle":
                 return s
         r = s.record
-        s_crossing = float((r.crossing - s.plan.p_WS0) @ u)
-        if r.step == 0 and s.v_cmd == 0.0 and s.s_cmd - s_crossing > _OVERSHOOT_M:
+        fast = r.crossing_speed > _FAST_FACTOR * 1e-3 * p.approach_speed_mm_s
+        if r.step == 0 and s.v_cmd == 0.0 and fast:
+            s_crossing = float((r.crossing - s.plan.p_WS0) @ u)
             s = dc.replace(s, s_slow=max(0.0, s_crossing - _BACKOFF_M), backoffs=s.backoffs + 1)
-            return self._enter(s.recorded(above=0, crossing=None, contact=None), "backoff", t)
+            s = s.recorded(above=0, crossing=None, crossing_speed=0.0, contact=None)
+            return self._enter(s, "backoff", t)
         buffer = (*s.buffer, force)
         s = dc.replace(s, buffer=buffer)
         n = p.settle_window

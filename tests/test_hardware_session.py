@@ -38,6 +38,7 @@ from test_session import check_session_folder
 
 import hardprobe.hardware.station as hardware_station
 from hardprobe.cli import EXIT_FAULT, main
+from hardprobe.frames import direction_vector
 
 K_BLOCK = 0.3  # N/mm
 CENTER_W = np.array([0.0, 0.0, 0.02])
@@ -156,7 +157,11 @@ def test_a_short_exploration_writes_the_simulated_session_outputs(
     assert len(ok) >= 2
     for r in ok:
         assert r["hardness_n_per_mm"] == pytest.approx(K_BLOCK, rel=0.05)
-        assert r["contact_point"][2] == pytest.approx(CENTER_W[2] + HALF[2], abs=5e-4)
+        # On the face the probe pressed: the top for z-, a side for a lateral probe.
+        u = direction_vector(r["direction"])
+        axis = int(np.flatnonzero(u)[0])
+        face = CENTER_W[axis] - np.sign(u[axis]) * HALF[axis]
+        assert r["contact_point"][axis] == pytest.approx(face, abs=5e-4)
     assert {p.name for p in out.iterdir()} >= {
         "probes.jsonl", "probes.csv", "hardness_map.ply", "summary.json", "figure.png",
         "session.yaml",
