@@ -158,6 +158,9 @@ OLD_PROTOCOL = {
     "joint_speed_rad_s": 2.0,
     "joint_accel_rad_s2": 3.0,
 }
+#: Expected-surface stds (m) of the default session's targets (its planner: GP1's predictive
+#: std on top, the cloud's spread on the camera-side face).
+SESSION_STDS = {"z-": 0.0002, "x-": 0.001, "y-": 0.001}
 #: The simulated cell before issue 13: 1 ms plant step, R/10 ball mesh.
 OLD_CELL = "plant_config: {time_step: 0.001}\nball_resolution_hint: 0.00025\n"
 
@@ -172,6 +175,10 @@ class Setting:
     scenario: str = ""
     protocol: dict = dc.field(default_factory=dict)
     keep_renderer: bool = False
+    #: ``probes``: the expected surface's std (m) its targets carry, per direction (as the
+    #: session's planner gives them: GP1's ~0.2 mm on top, the cloud's ~1 mm on the x+ face);
+    #: None: no std, so the fixed ``approach_distance_mm`` slow zone (before issue 13).
+    surface_std: dict | None = None
 
 
 SETTINGS: dict[str, Setting] = {
@@ -209,18 +216,24 @@ SETTINGS: dict[str, Setting] = {
         OLD_PROTOCOL,
     ),
     "new_cell": Setting("the shipped cell, old protocol", "", OLD_PROTOCOL),
-    "new": Setting("the shipped defaults (cell and protocol)"),
-    "short_approach": Setting(
-        "new with a 3 mm slow zone (the phase-2 approach, at targets on the true surface)",
-        protocol={"approach_distance_mm": 3.0},
+    "fixed_zone": Setting(
+        "the shipped defaults with main's protocol (fixed 10 mm slow zone, 3 rad/s^2)",
+        protocol={"approach_min_mm": 10.0, "joint_accel_rad_s2": 3.0},
+    ),
+    "new": Setting(
+        "the shipped defaults (cell and protocol; slow zone from the targets' std)",
+        surface_std=SESSION_STDS,
+    ),
+    "accel3": Setting(
+        "new with the travel at 3 rad/s^2 (before the arrival check)",
+        protocol={"joint_accel_rad_s2": 3.0},
+        surface_std=SESSION_STDS,
     ),
 }
 
 #: Fixed targets of ``probes`` on the raw steak (13 x 10.5 x 2.5 cm, lean 47 kPa, fat cap
 #: 25 kPa on its +y side): (p_WT m, direction), in this order. Lateral probes 18 mm up on the
-#: camera-side and the fat-side faces, top probes on lean and fat. The order matters: the IK of a
-#: lateral standoff is seeded with the arm's configuration after the previous probe, and other
-#: lateral targets failed from these seeds ("no IK solution at the standoff").
+#: camera-side and the fat-side faces, top probes on lean and fat.
 PROBE_TARGETS: tuple[tuple[tuple[float, float, float], str], ...] = (
     ((0.065, -0.01, 0.018), "x-"),
     ((0.0, -0.01, 0.025), "z-"),
@@ -255,6 +268,7 @@ def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, target
 
     from hardprobe.perception import SegmentationConfig
     from hardprobe.probing.records import ProbeTarget
+    from hardprobe.station.session import probe_controller_config
     from hardprobe.station.sim_station import make_sim_station, stop_rendering
     from hardprobe.systems.object_cloud_camera import ObjectCloudCamera
     from hardprobe.systems.probe_controller import ProbeController
@@ -266,7 +280,9 @@ def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, target
     camera = builder.AddSystem(
         ObjectCloudCamera(SegmentationConfig(camera_position=scenario.camera_position()))
     )
-    controller = builder.AddSystem(ProbeController(scenario, protocol=protocol_of(setting)))
+    controller = builder.AddSystem(
+        ProbeController(probe_controller_config(scenario), protocol=protocol_of(setting))
+    )
     builder.Connect(station.GetOutputPort("camera.point_cloud"), camera.get_input_port())
     builder.Connect(camera.get_output_port(), controller.GetInputPort("object_cloud"))
     for name in ("ur5e.position_measured", "stylus.force"):
@@ -286,7 +302,10 @@ def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, target
     wall0, cpu0, robot0 = time.perf_counter(), time.process_time(), context.get_time()
     results = []
     for index, (point, direction) in enumerate(targets):
-        target = ProbeTarget(index, 1 if direction == "z-" else 2, np.array(point), direction)
+        std = None if setting.surface_std is None else setting.surface_std[direction]
+        target = ProbeTarget(
+            index, 1 if direction == "z-" else 2, np.array(point), direction, surface_std=std
+        )
         controller.GetInputPort("target").FixValue(controller_context, target)
         result = None
         while result is None or result.index != index:
@@ -312,15 +331,16 @@ def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, target
 
 def run_session_setting(setting: Setting, args, folder: Path) -> dict:
     """The whole session (``hardprobe simulate``) under ``setting``; its times and probes."""
-    from hardprobe.station import session as session_module
-    from hardprobe.station.session import SessionConfig, run_session
+    from hardprobe.station import runner
+    from hardprobe.station.runner import run_session
+    from hardprobe.station.session import SessionConfig
 
     scenario = scenario_of(setting, args.object, args.load_cell_noise)
     config = SessionConfig(num1=args.num1, num2=args.num2, protocol=protocol_of(setting))
     cpu0 = time.process_time()
     with contextlib.ExitStack() as stack:
         if setting.keep_renderer:
-            stack.enter_context(mock.patch.object(session_module, "stop_rendering", _keep))
+            stack.enter_context(mock.patch.object(runner, "stop_rendering", _keep))
         run_session(scenario, config, folder, object_name=args.object, progress=False)
     cpu = time.process_time() - cpu0
     session = read_session(folder)
@@ -348,9 +368,19 @@ def _keep(station, root_context) -> None:
 
 
 def _hardness_differences(reference: list[dict], other: list[dict]) -> np.ndarray:
-    """Relative hardness difference (other / reference - 1) per probe where both are ok."""
+    """Relative hardness difference (other / reference - 1) per probe of ``other`` where both
+    are ok: against the reference probe at the same target (to 0.1 mm) when the probes name
+    their targets (sessions, whose order may differ), else the one at the same position."""
+    if all("target" in p for p in (*reference, *other)):
+        at = {tuple(np.round(p["target"], 4)): p for p in reference}
+        pairs = [(at.get(tuple(np.round(p["target"], 4))), p) for p in other]
+    else:
+        pairs = list(zip(reference, other, strict=False))
     out = []
-    for a, b in zip(reference, other, strict=False):
+    for a, b in pairs:
+        if a is None:
+            out.append(math.nan)
+            continue
         ka, kb = a["hardness_n_per_mm"], b["hardness_n_per_mm"]
         ok = a["status"] == b["status"] == "ok" and math.isfinite(ka) and math.isfinite(kb)
         out.append(kb / ka - 1.0 if ok else math.nan)
@@ -371,10 +401,11 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
     print(
         f"command: {' '.join([Path(sys.executable).name, '-m', 'benchmarks.speed', *sys.argv[1:]])}"
     )
-    print(f"load average at the end: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    if not any(a.startswith("--table-from") for a in sys.argv[1:]):
+        print(f"load average at the end: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print()
     head = "| setting | wall s | CPU s | robot s | real-time factor | robot s / CPU s |"
-    head += " CPU x vs first | probes ok |"
+    head += " CPU x vs first | probes ok | unreachable |"
     head += " robot s/probe | " + " | ".join(PHASES) + " | max abs hardness diff vs first |"
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
@@ -384,6 +415,7 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
         probes = run["probes"]
         n = len(probes)
         ok = sum(p["status"] == "ok" for p in probes)
+        unreachable = sum(p["status"] == "unreachable" for p in probes)
         phases = [np.mean([p[f"time_{ph}_s"] for p in probes]) for ph in PHASES]
         diff = _hardness_differences(ref["probes"], probes)
         finite = diff[np.isfinite(diff)]
@@ -392,7 +424,7 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
             f"| {name} | {run['wall_s']:.1f} | {run['cpu_s']:.1f} | {run['robot_s']:.1f} | "
             f"{run['robot_s'] / run['wall_s']:.2f} | {run['robot_s'] / run['cpu_s']:.2f} | "
             f"{ref['cpu_s'] / run['cpu_s']:.2f} | "
-            f"{ok}/{n} | {run['robot_s'] / n:.2f} | "
+            f"{ok}/{n} | {unreachable} | {run['robot_s'] / n:.2f} | "
             + " | ".join(f"{v:.2f}" for v in phases)
             + f" | {worst} |"
         )
@@ -412,7 +444,8 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
             k = p["hardness_n_per_mm"]
             text = f"{k:.4f}" if math.isfinite(k) else f"{p['status']} {p.get('reason', '')}"
             if name != names[0] and i < len(ref["probes"]):
-                d = _hardness_differences([ref["probes"][i]], [p])[0]
+                same = ref["probes"] if "target" in p else [ref["probes"][i]]
+                d = _hardness_differences(same, [p])[0]
                 if math.isfinite(d):
                     text += f" ({100 * d:+.2f} %)"
             cells.append(text)
@@ -437,7 +470,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--load-cell-noise", action="store_true", help="keep the load-cell noise")
     parser.add_argument("--json", type=Path, help="also write the runs to this JSON file")
+    parser.add_argument(
+        "--table-from", type=Path, help="print the table of a --json file of an earlier run"
+    )
     args = parser.parse_args(argv)
+    if args.table_from is not None:
+        saved = json.loads(args.table_from.read_text())
+        print_table(list(saved["runs"]), saved["runs"], saved["machine"])
+        return 0
     started = _machine()
     for name in args.settings:
         print(f"{name}: {SETTINGS[name].description}", flush=True)
