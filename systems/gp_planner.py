@@ -15,12 +15,15 @@ is available and publishes the first target, then absorbs each result that answe
 pending target and publishes the next one. The
 :class:`~hardprobe.planning.TwoLayerGpPlanner` with its factorisations is a cache derived
 from that state: advanced in place when the state extends the history it has seen, rebuilt
-by replaying the state's results otherwise (e.g. after the Context was reset).
+by replaying the state's results otherwise (e.g. after the Context was reset); a replayed
+result whose logged target differs from the planner's choice for it gives a
+:class:`ReplayWarning`.
 """
 
 from __future__ import annotations
 
 import hashlib
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -70,6 +73,36 @@ def _cloud_key(cloud: np.ndarray, normals: np.ndarray | None) -> str:
     if normals is not None:
         digest.update(np.ascontiguousarray(normals).tobytes())
     return digest.hexdigest()
+
+
+class ReplayWarning(UserWarning):
+    """A replayed result whose logged target is not the one the planner chose again."""
+
+
+def _check_replayed(chosen: ProbeTarget | None, result: ProbeResult) -> None:
+    """Warns (one line) when ``result``'s target differs from the planner's choice ``chosen``
+    for it: a resumed session then does not reproduce an uninterrupted one."""
+    logged = result.target
+    if (
+        chosen is not None
+        and chosen.phase == logged.phase
+        and chosen.direction == logged.direction
+        and np.allclose(chosen.point, logged.point, rtol=0.0, atol=1e-9)
+    ):
+        return
+    there = (
+        "none (the planner is done)"
+        if chosen is None
+        else (f"{np.round(chosen.point, 4).tolist()} {chosen.direction} (phase {chosen.phase})")
+    )
+    warnings.warn(
+        f"replay: probe {logged.index} was logged at {np.round(logged.point, 4).tolist()} "
+        f"{logged.direction} (phase {logged.phase}) but the planner now chooses {there}: the "
+        "camera cloud or the planner changed since the session started, so this session does "
+        "not reproduce an uninterrupted one",
+        ReplayWarning,
+        stacklevel=2,
+    )
 
 
 class GpPlanner(LeafSystem):
@@ -128,7 +161,7 @@ class GpPlanner(LeafSystem):
             planner = TwoLayerGpPlanner(state.cloud, normals=state.normals, **self._options)
             start = 0
         for result in state.results[start:]:
-            planner.next_target()
+            _check_replayed(planner.next_target(), result)
             planner.add_measurement(result)
         self._cache = (key, history, planner)
         return planner
