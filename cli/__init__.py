@@ -15,9 +15,16 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
 from hardprobe.catalogue import CATALOGUE, DEFAULT_OBJECT
 from hardprobe.cli.exit_codes import EXIT_FAULT
+from hardprobe.cli.validation import (
+    check_cell_args,
+    check_compare_args,
+    check_session_args,
+    show_warnings_as_lines,
+)
 from hardprobe.planning.strategies import DEFAULT_STRATEGY, STRATEGIES
 
 __all__ = ["EXIT_FAULT", "build_parser", "main"]
@@ -35,6 +42,7 @@ def _cmd_objects(args: argparse.Namespace) -> int:
 def _cmd_compare(args: argparse.Namespace) -> int:
     from hardprobe.compare import compare_sessions
 
+    check_compare_args(args)
     c = compare_sessions(args.dir_a, args.dir_b)
     print(f"  {'session':<14} {'probes':>6} {'median N/mm':>12} {'map median N/mm':>16}")
     for name, n, med, mapped in (
@@ -51,6 +59,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_cell(args: argparse.Namespace) -> int:
+    check_cell_args(args)
     from hardprobe.cli.cell import cell_command
     from hardprobe.cli.session_command import open_meshcat
 
@@ -58,12 +67,14 @@ def _cmd_cell(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    check_session_args(args, "sim")
     from hardprobe.cli.session_command import session_command
 
     return session_command(args, "sim")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    check_session_args(args, "hardware")
     from hardprobe.cli.session_command import session_command
 
     return session_command(args, "hardware")
@@ -218,7 +229,9 @@ def _add_run_parser(sub) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.run(args)
+        with warnings.catch_warnings():
+            show_warnings_as_lines()
+            return args.run(args)
     except (ValueError, FileNotFoundError, RuntimeError) as error:
         print(f"hardprobe: error: {error}", file=sys.stderr)
         return 2

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
 
 import numpy as np
 
@@ -62,8 +64,10 @@ def cell_command(args: argparse.Namespace, meshcat) -> int:
 
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(t_zero.points))
         pcd.normals = o3d.utility.Vector3dVector(t_zero.normals)
-        o3d.io.write_point_cloud(args.save_cloud, pcd)
+        if not o3d.io.write_point_cloud(args.save_cloud, pcd):
+            raise ValueError(f"--save-cloud {args.save_cloud}: Open3D could not write the file")
         print(f"  wrote T0 with its normals to {args.save_cloud}")
-    if meshcat is not None:
-        input("Meshcat shows the cell; press Enter to exit. ")
+    if meshcat is not None and sys.stdin.isatty():
+        with contextlib.suppress(EOFError):  # Ctrl-D ends it as Enter does
+            input("Meshcat shows the cell; press Enter to exit. ")
     return 0

@@ -16,9 +16,10 @@ from pathlib import Path
 
 from hardprobe.catalogue import resolve_object
 from hardprobe.cli.exit_codes import EXIT_FAULT
+from hardprobe.cli.validation import resume_changes
 from hardprobe.station.runner import SessionOutcome, run_session
 from hardprobe.station.scenario import Scenario
-from hardprobe.station.spec import SessionSpec, load_spec, read_spec, write_spec
+from hardprobe.station.spec import SPEC_FILE, SessionSpec, load_spec, read_spec, write_spec
 
 #: The command of each scenario driver.
 COMMANDS = {"sim": "simulate", "hardware": "run"}
@@ -70,7 +71,11 @@ def cell_scenario(spec: SessionSpec, driver: str) -> Scenario:
 
 
 def session_command(args: argparse.Namespace, driver: str) -> int:
-    """Runs the session the options ask for on the cell of ``driver`` (``sim``/``hardware``)."""
+    """Runs the session the options ask for on the cell of ``driver`` (``sim``/``hardware``).
+
+    The options were checked first (:mod:`hardprobe.cli.validation`). A new session that fails
+    before its first probe is logged leaves nothing behind: its ``session.yaml`` and the folders
+    it created are removed."""
     spec, out = session_spec(args, driver)
     scenario = cell_scenario(spec, driver)
     config = spec.session
@@ -81,11 +86,14 @@ def session_command(args: argparse.Namespace, driver: str) -> int:
         print(f"hardprobe simulate: {name}, {counts} -> {out}")
     else:
         print(f"hardprobe run: {name} on the UR5e at {scenario.hardware.robot.ip}, {counts}")
+    if args.resume:
+        changes = resume_changes(args)
+        applied = f"; for this run only: {' '.join(changes)}" if changes else ""
+        print(f"resuming {out} with the settings of its session.yaml{applied}")
+    created = [] if args.resume else _missing_folders(out)
     try:
         if driver == "hardware" and args.dry_run:
             return dry_run(scenario, config, args.dry_run_samples)
-        if not args.resume and (out / "probes.jsonl").exists():
-            raise ValueError(f"{out} already holds a session; use --resume {out} or another --out")
         if driver == "hardware" and not args.yes:
             _confirm_motion(scenario)
         record = driver == "sim" and args.record
@@ -94,12 +102,39 @@ def session_command(args: argparse.Namespace, driver: str) -> int:
         if not args.resume:
             write_spec(spec, out)
         outcome = _run(scenario, spec, name, out, args, meshcat, record)
-    except OSError as error:  # connection, serial port or camera: one line, no traceback
-        if isinstance(error, FileNotFoundError):
-            raise
-        print(f"hardprobe: error: {error}", file=sys.stderr)
-        return 2
+    except BaseException as error:
+        if not args.resume:
+            _remove_unstarted(out, created)
+        if isinstance(error, OSError) and not isinstance(error, FileNotFoundError):
+            # connection, serial port or camera: one line, no traceback
+            print(f"hardprobe: error: {error}", file=sys.stderr)
+            return 2
+        raise
     return _report(outcome, driver, out)
+
+
+def _missing_folders(out: Path) -> list[Path]:
+    """``out`` and its parents that do not exist yet, deepest first."""
+    missing = []
+    for folder in (out, *out.parents):
+        if folder.exists():
+            break
+        missing.append(folder)
+    return missing
+
+
+def _remove_unstarted(out: Path, created: list[Path]) -> None:
+    """Removes what a new session wrote when it logged no probe: its spec, an empty probe log,
+    and the folders it created (if empty)."""
+    log = out / "probes.jsonl"
+    if log.is_file() and log.stat().st_size > 0:
+        return
+    for path in (out / SPEC_FILE, log):
+        if path.is_file():
+            path.unlink()
+    for folder in created:
+        if folder.is_dir() and not any(folder.iterdir()):
+            folder.rmdir()
 
 
 def _run(scenario, spec, name, out, args, meshcat, record) -> SessionOutcome:
@@ -153,13 +188,19 @@ def print_outcome(outcome: SessionOutcome) -> None:
         ("object", s["object"]),
         ("probes", f"{s['probes']} ({statuses})"),
         ("median probed hardness", "-" if median is None else f"{median:.4f} N/mm"),
-        ("robot (simulated) time", f"{outcome.sim_time:.1f} s"),
-        ("wall time", f"{outcome.wall_time:.1f} s"),
+        ("robot (simulated) time", _times(s["robot_time_s"], outcome.sim_time, s)),
+        ("wall time", _times(s["wall_time_s"], outcome.wall_time, s)),
         ("outputs", str(outcome.out_dir)),
     ]
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
+
+
+def _times(total: float, this_run: float, summary: dict) -> str:
+    """A session's time (s), and this run's when the session had several runs."""
+    runs = len(summary.get("segments", ()))
+    return f"{total:.1f} s" + (f" ({runs} runs; this one {this_run:.1f} s)" if runs > 1 else "")
 
 
 def open_meshcat(wanted: bool):

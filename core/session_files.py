@@ -372,6 +372,29 @@ def set_aside_faults(path: str | Path) -> list[dict]:
     return faults
 
 
+#: The last line of a text file :func:`seal_text` sealed: its CRC-32 over the text before it.
+SEAL_PREFIX = "# crc32: "
+
+
+def seal_text(text: str) -> str:
+    """``text`` (ending in a newline) with a last comment line holding its CRC-32, so an edit
+    made after it was written is found (``session.yaml``; YAML readers skip the comment)."""
+    return f"{text}{SEAL_PREFIX}{zlib.crc32(text.encode()):08x}\n"
+
+
+def check_sealed_text(text: str) -> None:
+    """Raises ValueError when ``text`` carries a :func:`seal_text` line that does not match
+    it; text without one (written before the seal) passes."""
+    body, _, last = text.rstrip("\n").rpartition("\n")
+    if not last.startswith(SEAL_PREFIX):
+        return
+    if last[len(SEAL_PREFIX) :].strip() != f"{zlib.crc32((body + chr(10)).encode()):08x}":
+        raise ValueError(
+            "was changed after the session started (its crc32 line does not match); a changed "
+            "spec would relabel the probes already taken: restore it or start a new session"
+        )
+
+
 def write_probes_csv(records: Iterable[dict], path: str | Path) -> None:
     """``probes.csv``: one row per probe with :data:`CSV_COLUMNS` (curves left out)."""
     with Path(path).open("w", newline="", encoding="utf-8") as stream:

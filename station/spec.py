@@ -4,7 +4,9 @@ A :class:`SessionSpec` is written to ``<session folder>/session.yaml`` with Drak
 ``yaml_dump_typed`` when a session starts, and read back with ``yaml_load_typed`` by
 ``--resume``; ``--spec FILE`` starts a session from one (keys left out keep their defaults, an
 unknown key is an error), so the planner's and the protocol's settings can be set from a file.
-A folder from before the spec (``session.json``) is refused with a message. Example::
+The file ends in a ``# crc32:`` line (:func:`hardprobe.session_files.seal_text`): ``--resume``
+refuses a spec edited after the session started, and a folder from before the spec
+(``session.json``). Example::
 
     object: raw_steak
     scenario: null          # the shipped default_scenario.yaml
@@ -24,6 +26,7 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from hardprobe.catalogue import DEFAULT_OBJECT, resolve_object
+from hardprobe.session_files import seal_text
 from hardprobe.station.scenario import Scenario, load_scenario
 from hardprobe.station.session import SessionConfig
 
@@ -65,27 +68,23 @@ def load_spec(path: str | Path) -> SessionSpec:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"session spec {path} does not exist")
-    spec = yaml_load_typed(schema=SessionSpec, filename=str(path))
+    try:
+        spec = yaml_load_typed(schema=SessionSpec, filename=str(path))
+    except RuntimeError as error:  # Drake's YAML errors: the first line names the key
+        raise ValueError(f"{path}: {str(error).splitlines()[0]}") from None
     spec.session.validate()
     return spec
 
 
 def write_spec(spec: SessionSpec, folder: Path) -> Path:
-    """Writes ``spec`` to ``folder/session.yaml``; returns the path."""
+    """Writes ``spec`` to ``folder/session.yaml``, sealed with its CRC-32 (a ``# crc32:`` line,
+    checked on ``--resume``); returns the path."""
     path = Path(folder) / SPEC_FILE
-    path.write_text(yaml_dump_typed(spec))
+    path.write_text(seal_text(yaml_dump_typed(spec)))
     return path
 
 
 def read_spec(folder: str | Path) -> SessionSpec:
-    """The spec of a session folder, for ``--resume``."""
-    folder = Path(folder)
-    path = folder / SPEC_FILE
-    if not path.is_file():
-        if (folder / "session.json").is_file():
-            raise ValueError(
-                f"{folder} was written by an older hardprobe (session.json, no {SPEC_FILE}) "
-                "and cannot be resumed; start a new session"
-            )
-        raise FileNotFoundError(f"{path} does not exist: {folder} is not a session folder")
-    return load_spec(path)
+    """The spec of a session folder, for ``--resume`` (the command line checked the folder
+    first: :func:`hardprobe.cli.validation.check_resume`)."""
+    return load_spec(Path(folder) / SPEC_FILE)

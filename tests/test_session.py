@@ -75,7 +75,7 @@ def test_bad_arguments_fail_with_one_line(tmp_path, capsys):
     assert main(["simulate", "--num1", "0", "--num2", "0", "--out", str(tmp_path / "y")]) == 2
     assert "at least 1" in capsys.readouterr().err
     assert main(["simulate", "--resume", str(tmp_path / "missing")]) == 2
-    assert "not a session folder" in capsys.readouterr().err
+    assert "does not exist" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_info:
         main(["simulate", "--num1", "-3"])
     assert exit_info.value.code == 2

@@ -50,8 +50,9 @@ def test_a_bad_spec_is_refused_with_the_key(tmp_path):
     with pytest.raises(ValueError, match="press_depth_mm"):
         load_spec(tmp_path / "bad.yaml")  # 1.0 mm is not a whole number of 0.4 mm steps
     (tmp_path / "typo.yaml").write_text("session:\n  numm1: 3\n")
-    with pytest.raises(RuntimeError, match="numm1"):
+    with pytest.raises(ValueError, match="typo.yaml: .*numm1") as caught:
         load_spec(tmp_path / "typo.yaml")
+    assert "\n" not in str(caught.value)
 
 
 def test_an_old_session_folder_is_refused_with_a_message(tmp_path, capsys):
