@@ -54,6 +54,11 @@ class ObjectCloudCamera(LeafSystem):
             "object_cloud", lambda: AbstractValue.Make(None), self._output
         )
 
+    def set_cloud(self, context, cloud) -> None:
+        """Starts ``context`` with T0 already captured (a resumed session's logged cloud): the
+        camera's frame is then never read."""
+        context.get_mutable_abstract_state(self._state).set_value(_Captured(cloud))
+
     def _capture(self, context, state) -> None:
         if context.get_abstract_state(self._state).get_value().cloud is not None:
             return
