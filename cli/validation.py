@@ -3,7 +3,8 @@
 Each ``hardprobe`` command calls its check first (:func:`check_session_args`,
 :func:`check_compare_args`, :func:`check_cell_args`): the options' values, the ``--out``
 folder, the object (a catalogue name, or an SDF read as XML), the scenario and spec files (read
-as YAML), and a ``--resume`` folder's ``session.yaml`` against the session spec. A refusal is a
+as YAML), and a ``--resume`` folder's ``session.yaml`` against the session spec (and its
+``t0.npz``). A refusal is a
 :class:`UsageError`: one line naming the option, file or key and the value, raised before
 anything is written (the command exits 2). What needs Drake to check (an object's fit on the
 table, the scenario's typed schema) is checked by the station, after this.
@@ -14,6 +15,7 @@ Drake-free: this module imports only the standard library, PyYAML and the core.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import warnings
@@ -26,7 +28,7 @@ import yaml
 from hardprobe.catalogue import CATALOGUE, resolve_object
 from hardprobe.planning.strategies import STRATEGIES
 from hardprobe.probing.protocol import ProbeProtocol
-from hardprobe.session_files import check_sealed_text
+from hardprobe.session_files import T0_NAME, check_sealed_text, read_t0
 
 #: Most probes a phase may ask for: the GP's cost grows as n^3, and 1000 probes are about
 #: 1.5 h of robot time at the protocol's ~5 s per probe.
@@ -418,6 +420,11 @@ def check_resume(args: argparse.Namespace) -> dict:
     log = folder / "probes.jsonl"
     if log.exists() and not log.is_file():
         raise UsageError(f"--resume {folder}: {log} is not a file")
+    if (folder / T0_NAME).exists():
+        try:
+            read_t0(folder / T0_NAME)
+        except ValueError as error:
+            raise UsageError(f"--resume {folder}: {error}") from None
     for option, key in RESUME_FIXED.items():
         given = getattr(args, option, None)
         if given is None:
@@ -503,6 +510,14 @@ def check_compare_args(args: argparse.Namespace) -> None:
             raise UsageError(f"session folder {folder} has no probes.jsonl: not a session folder")
         if not log.is_file():
             raise UsageError(f"session folder {folder}: {log} is not a file")
+        summary = folder / "summary.json"
+        if summary.exists():
+            try:
+                tree = json.loads(_read_text(summary, "summary"))
+            except ValueError as error:
+                raise UsageError(f"{summary}: not valid JSON ({error})") from None
+            if not isinstance(tree, dict) or not isinstance(tree.get("object", ""), str):
+                raise UsageError(f"{summary}: not a session summary (a JSON object naming it)")
 
 
 def check_cell_args(args: argparse.Namespace) -> None:

@@ -1,5 +1,5 @@
-"""The files a session writes (docs/design.md §8): ``probes.jsonl``, ``probes.csv`` and
-``summary.json`` (``hardness_map.ply`` is :mod:`hardprobe.map_ply`).
+"""The files a session writes (docs/design.md §8): ``probes.jsonl``, ``probes.csv``,
+``summary.json`` and ``t0.npz`` (``hardness_map.ply`` is :mod:`hardprobe.map_ply`).
 
 ``probes.jsonl`` is the session's source of truth: one JSON object per finished probe, appended,
 flushed and fsync'ed before the next probe starts, so a killed session loses at most the probe
@@ -12,20 +12,26 @@ line cannot corrupt the session. Units: metres, seconds, newtons, N/mm.
 from __future__ import annotations
 
 import csv
+import dataclasses as dc
 import json
 import math
 import os
 import re
 import warnings
+import zipfile
 import zlib
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hardprobe.frames import DIRECTION_NAMES
 from hardprobe.probing.faults import is_fault
 from hardprobe.probing.records import STATUSES, ProbeResult, ProbeTarget
+
+if TYPE_CHECKING:  # hardprobe.perception loads Open3D: only read_t0 needs it
+    from hardprobe.perception import ObjectCloud
 
 #: Keys every line of ``probes.jsonl`` has (more may follow, e.g. ``fit`` and ``phase_times``).
 RECORD_KEYS: tuple[str, ...] = (
@@ -370,6 +376,47 @@ def set_aside_faults(path: str | Path) -> list[dict]:
     )
     _replace(path, [_record_line(r).encode() for r in kept])
     return faults
+
+
+#: The segmented camera cloud T0 of a session (:func:`write_t0`), beside ``probes.jsonl``.
+T0_NAME = "t0.npz"
+
+
+def write_t0(path: str | Path, cloud: ObjectCloud) -> None:
+    """Writes T0 (every field of ``cloud``: points and normals in W, m, and the segmentation's
+    counts) durably and atomically, so a resumed simulation plans on the same cloud."""
+    path = Path(path)
+    temporary = path.with_name(path.name + ".tmp")
+    with temporary.open("wb") as stream:
+        np.savez(stream, **{f.name: getattr(cloud, f.name) for f in dc.fields(cloud)})
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.replace(temporary, path)
+
+
+def read_t0(path: str | Path) -> ObjectCloud:
+    """The T0 of :func:`write_t0`; ValueError naming the file when it is not one."""
+    from hardprobe.perception import ObjectCloud
+
+    path = Path(path)
+    names = [f.name for f in dc.fields(ObjectCloud)]
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [n for n in names if n not in data.files]
+            if missing:
+                raise ValueError(f"{path}: not a T0 file (lacks {', '.join(missing)})")
+            values = {n: data[n] for n in names}
+    except (OSError, EOFError, zipfile.BadZipFile) as error:
+        raise ValueError(f"{path}: not a T0 file ({error.__class__.__name__})") from None
+    points, normals = values["points"], values["normals"]
+    if points.ndim != 2 or points.shape[1:] != (3,) or len(points) == 0:
+        raise ValueError(f"{path}: points must be a non-empty (n, 3) array, got {points.shape}")
+    if normals.shape != points.shape:
+        raise ValueError(f"{path}: normals {normals.shape} do not match points {points.shape}")
+    if not (np.all(np.isfinite(points)) and np.all(np.isfinite(normals))):
+        raise ValueError(f"{path}: points or normals are not all finite")
+    counts = {n: int(values[n]) for n in names if n not in ("points", "normals", "table_plane")}
+    return ObjectCloud(points, normals, values["table_plane"], **counts)
 
 
 #: The last line of a text file :func:`seal_text` sealed: its CRC-32 over the text before it.

@@ -2,7 +2,10 @@
 ``hardness_map.ply``, ``figure.png`` and ``summary.json`` (docs/design.md §8).
 
 ``summary.json``'s median probed hardness is over the usable probes
-(:func:`hardprobe.probing.records.usable`), the same probes ``hardprobe compare`` uses.
+(:func:`hardprobe.probing.records.usable`), the same probes ``hardprobe compare`` uses; its
+counts are over every probe of the session and its robot and wall times are the sums over its
+``segments`` (the runs a resumed session was made of: :func:`hardprobe.station.resume.segment`;
+a killed run counts to its last logged probe, and its wall time is unknown: 0).
 """
 
 from __future__ import annotations
@@ -25,11 +28,12 @@ def write_outputs(
     out_dir: Path,
     records: list[dict],
     object_name: str,
-    wall: float,
     config: SessionConfig,
+    segments: list[dict],
 ) -> dict:
     """probes.csv, hardness_map.ply, figure.png and summary.json from the session's state in
-    the root ``context``; returns the summary."""
+    the root ``context`` and its ``segments`` (every run of the session, this one last:
+    :func:`hardprobe.station.resume.segment`); returns the summary."""
     planner = session.planner
     planner_context = planner.GetMyContextFromRoot(context)
     state: PlannerState = planner.planner_state(planner_context)
@@ -51,8 +55,9 @@ def write_outputs(
         "probes": len(records),
         "statuses": statuses,
         "median_hardness_n_per_mm": float(np.median(probed)) if probed else None,
-        "robot_time_s": context.get_time(),
-        "wall_time_s": wall,
+        "robot_time_s": sum(s["robot_time_s"] for s in segments),
+        "wall_time_s": sum(s["wall_time_s"] or 0.0 for s in segments),
+        "segments": segments,
         "raw_cloud_points": None if state.cloud is None else int(len(state.cloud)),
     }
     hardness_map = planner.GetOutputPort("hardness_map").Eval(planner_context)

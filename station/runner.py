@@ -15,12 +15,13 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, EventStatus
 
 from hardprobe.probing.records import ProbeResult
-from hardprobe.session_files import ProbeLog
+from hardprobe.session_files import T0_NAME, ProbeLog, write_t0
 from hardprobe.station.interruptions import (
     FAULT_PORT,
     Interrupt,
@@ -29,7 +30,13 @@ from hardprobe.station.interruptions import (
     finish_current_probe,
 )
 from hardprobe.station.outputs import write_outputs
-from hardprobe.station.resume import open_probe_log, replay
+from hardprobe.station.resume import (
+    earlier_segments,
+    open_probe_log,
+    replay,
+    restart_point,
+    segment,
+)
 from hardprobe.station.scenario import Scenario
 from hardprobe.station.session import Session, SessionConfig, build_session
 from hardprobe.station.session_view import SessionView
@@ -45,6 +52,7 @@ class SessionOutcome:
     completed: bool
     interrupted: bool
     wall_time: float
+    #: Robot (simulated or real) time of this run (s); the summary has the whole session's.
     sim_time: float
     summary: dict
     #: ``fault:<kind>: <message>`` when the real cell stopped the session, else None.
@@ -70,6 +78,7 @@ class _Recorder:
         self._shown_target = None
         self._raw_shown = False
         station = session.station
+        self._q_port = station.GetOutputPort("ur5e.position_measured")
         self._fault_port = (
             station.GetOutputPort(FAULT_PORT) if station.HasOutputPort(FAULT_PORT) else None
         )
@@ -103,6 +112,8 @@ class _Recorder:
         if result.index in self._logged:
             return
         self._logged.add(result.index)
+        q_end = self._q_port.Eval(self._session.station.GetMyContextFromRoot(self._context))
+        result = dc.replace(result, extra={**result.extra, "q_end": np.asarray(q_end).tolist()})
         self.records.append(self._log.append(result))
         self._on_probe(result, t)
 
@@ -176,12 +187,17 @@ def run_session(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     log, records = open_probe_log(out_dir, resume)
+    earlier = earlier_segments(out_dir, records) if resume else []
+    scenario, logged_t0, start = (
+        restart_point(scenario, out_dir, records) if resume else (scenario, None, 0.0)
+    )
     total = config.num1 + config.num2
     session = build_session(scenario, config, meshcat, station)
     simulator = Simulator(session.diagram)
     context = simulator.get_mutable_context()
-    if records:
-        replay(session, context, records)
+    rate = scenario.load_cell.rate_hz if scenario.driver == "sim" else None
+    replay(session, context, records, logged_t0, start, rate)
+    context.SetTime(start)
     if realtime if realtime is not None else scenario.driver == "hardware":
         simulator.set_target_realtime_rate(1.0)
 
@@ -199,7 +215,7 @@ def run_session(
 
     planner_context = session.planner.GetMyContextFromRoot(context)
     done_port = session.planner.GetOutputPort("done")
-    time_cap = config.max_time_per_probe * (total - len(records) + 1)
+    time_cap = start + config.max_time_per_probe * (total - len(records) + 1)
     interrupted = False
     fault = ""
     t0 = time.perf_counter()
@@ -207,7 +223,7 @@ def run_session(
         try:
             simulator.Initialize()
             camera_context = session.camera.GetMyContextFromRoot(context)
-            rendering = scenario.driver == "sim"
+            t0_saved, rendering = logged_t0 is not None, scenario.driver == "sim"
             while done_port.Eval(planner_context)[0] < 0.5 and not interrupt.requested:
                 if context.get_time() > time_cap:
                     raise RuntimeError(
@@ -215,7 +231,13 @@ def run_session(
                         f"({config.max_time_per_probe:.0f} s per probe); see {log.path}"
                     )
                 simulator.AdvanceTo(context.get_time() + 0.25)
-                if rendering and session.camera.get_output_port().Eval(camera_context) is not None:
+                cloud = None
+                if rendering or not t0_saved:
+                    cloud = session.camera.get_output_port().Eval(camera_context)
+                if cloud is not None and not t0_saved:
+                    write_t0(out_dir / T0_NAME, cloud)
+                    t0_saved = True
+                if cloud is not None and rendering:
                     stop_rendering(session.station, context)
                     rendering = False
                 fault = recorder.fault(context)
@@ -249,8 +271,17 @@ def run_session(
         meshcat.StopRecording()
         meshcat.PublishRecording()
         (out_dir / "meshcat.html").write_text(meshcat.StaticHtml())
-    summary = write_outputs(session, context, out_dir, records, object_name, wall, config)
     completed = not interrupted and not fault and done_port.Eval(planner_context)[0] >= 0.5
+    ended = "completed" if completed else "fault" if fault else "interrupted"
+    segments = [*earlier, segment(start, context.get_time(), wall, records, ended)]
+    summary = write_outputs(session, context, out_dir, records, object_name, config, segments)
     return SessionOutcome(
-        out_dir, records, completed, interrupted, wall, context.get_time(), summary, fault or None
+        out_dir,
+        records,
+        completed,
+        interrupted,
+        wall,
+        context.get_time() - start,
+        summary,
+        fault or None,
     )

@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import block_sdf
 
@@ -30,7 +31,8 @@ from hardprobe.cli.validation import (
     check_model_file,
     check_session_args,
 )
-from hardprobe.session_files import seal_text
+from hardprobe.perception import ObjectCloud
+from hardprobe.session_files import read_t0, seal_text, write_t0
 
 GOOD_SDF = block_sdf((0.06, 0.06, 0.04), 200e3, "good_block")
 
@@ -108,7 +110,17 @@ FILES: dict[str, str | bytes] = {
     "resume_log_dir/probes.jsonl/x": "",
     "resume_spec_dir/session.yaml/x": "",
     "compare_log_dir/probes.jsonl/x": "",
+    "resume_t0_garbage/session.yaml": seal_text(SPEC),
+    "resume_t0_garbage/t0.npz": b"PK\x03\x04 not a zip",
+    "resume_t0_keys/session.yaml": seal_text(SPEC),
+    "resume_t0_nan/session.yaml": seal_text(SPEC),
+    "resume_t0_dir/session.yaml": seal_text(SPEC),
+    "resume_t0_dir/t0.npz/x": "",
     "compare_no_log/summary.json": "{}\n",
+    "compare_summary_bad/probes.jsonl": "",
+    "compare_summary_bad/summary.json": "{object: raw}\n",
+    "compare_summary_list/probes.jsonl": "",
+    "compare_summary_list/summary.json": "[1, 2]\n",
 }
 
 
@@ -197,6 +209,10 @@ def _cases() -> dict[str, tuple[list[str], str]]:
         "resume binary spec": ([*sim, "--resume", "resume_binary"], "not UTF-8"),
         "resume log a folder": ([*sim, "--resume", "resume_log_dir"], "is not a file"),
         "resume spec a folder": ([*sim, "--resume", "resume_spec_dir"], "is a folder"),
+        "resume t0 garbage": ([*sim, "--resume", "resume_t0_garbage"], "not a T0 file"),
+        "resume t0 keys": ([*sim, "--resume", "resume_t0_keys"], "lacks normals, table_plane"),
+        "resume t0 nan": ([*sim, "--resume", "resume_t0_nan"], "are not all finite"),
+        "resume t0 a folder": ([*sim, "--resume", "resume_t0_dir"], "not a T0 file"),
         "resume --num1": ([*sim, "--resume", "session", "--num1", "9"], "--num1 9 conflicts"),
         "resume --seed": ([*sim, "--resume", "session", "--seed", "5"], "seed: 0"),
         "resume --strategy": (
@@ -221,6 +237,12 @@ def _cases() -> dict[str, tuple[list[str], str]]:
         "compare a file": (["compare", "session", "a_file"], "a_file is a file"),
         "compare no log": (["compare", "compare_no_log", "session"], "has no probes.jsonl"),
         "compare log a folder": (["compare", "session", "compare_log_dir"], "is not a file"),
+        "compare summary not JSON": (
+            ["compare", "session", "compare_summary_bad"], "summary.json: not valid JSON",
+        ),
+        "compare summary a list": (
+            ["compare", "compare_summary_list", "session"], "not a session summary",
+        ),
         "compare too few probes": (["compare", "session", "session"], "fewer than 3"),
         # cell
         "cell save-cloud no folder": (
@@ -289,6 +311,13 @@ print(json.dumps({"import_s": import_s, "results": results}))
 """
 
 
+def t0_cloud(points: np.ndarray) -> ObjectCloud:
+    """A T0 of ``points`` (normals up) with zero counts."""
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    counts = [f.name for f in dc.fields(ObjectCloud)][3:]
+    return ObjectCloud(points, normals, np.array([0.0, 0.0, 1.0, 0.0]), **dict.fromkeys(counts, 0))
+
+
 def _write_files(root: Path) -> None:
     for name, data in FILES.items():
         path = root / name
@@ -304,6 +333,8 @@ def _write_files(root: Path) -> None:
 
     for i in range(2):
         ProbeLog(log).append(_result(i))
+    np.savez(root / "resume_t0_keys" / "t0.npz", points=np.zeros((3, 3)))
+    write_t0(root / "resume_t0_nan" / "t0.npz", t0_cloud(np.full((4, 3), np.nan)))
 
 
 @pytest.fixture(scope="module")
@@ -413,3 +444,26 @@ def test_the_cases_are_distinct_inputs():
     """No two cases are the same argument list (the count is of distinct inputs)."""
     argvs = [json.dumps(argv) for argv, _ in {**_cases(), **ARGPARSE_CASES}.values()]
     assert len(set(argvs)) == len(argvs)
+
+
+def test_t0_round_trips_bit_for_bit(tmp_path):
+    cloud = t0_cloud(np.random.default_rng(0).normal(size=(50, 3)))
+    write_t0(tmp_path / "t0.npz", cloud)
+    back = read_t0(tmp_path / "t0.npz")
+    assert back.points.tobytes() == cloud.points.tobytes()
+    assert back.normals.tobytes() == cloud.normals.tobytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t0.npz"]
+
+
+@pytest.mark.slow
+def test_an_object_refused_once_drake_loads_leaves_nothing_behind(tmp_path, capsys):
+    """An object too big for the probing area passes the XML checks and is refused when the
+    plant is built: one line, exit 2, and the session.yaml and folders it made are gone."""
+    from hardprobe.cli import main
+
+    (tmp_path / "big.sdf").write_text(block_sdf((0.5, 0.5, 0.04), 200e3, "big"))
+    argv = ["simulate", "--object", str(tmp_path / "big.sdf"), "--no-progress"]
+    assert main([*argv, "--out", str(tmp_path / "a" / "b")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "does not fit in the probing area" in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["big.sdf"]

@@ -1,0 +1,183 @@
+"""A resumed session is the uninterrupted one (issue 15): sessions killed with SIGKILL at random
+moments, or stopped with SIGINT, then resumed, against one uninterrupted session with the same
+seed: the same probe indices, targets (phase, direction, point), statuses and hardness.
+
+The default tier runs one SIGKILL and one SIGINT; ``pytest -m soak tests/test_resume.py`` runs
+the issue's 10 SIGKILLs and 5 SIGINTs (about 30 min on 2 busy cores). Hardness is compared to a
+relative 1e-6: the resumed run starts from the logged T0, the arm's logged joints and the logged
+robot time, so only the arm's residual motion at the cut (which a restart at rest does not
+have) is left. Every wait is on a file or the process; deadlines are minutes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hardprobe.station.resume import earlier_segments
+
+ARGV = ["simulate", "--num1", "2", "--num2", "3", "--seed", "0", "--no-progress"]
+HARDPROBE = [sys.executable, "-m", "hardprobe.cli"]
+PATIENCE = 900.0
+#: Relative tolerance of a resumed probe's hardness against the uninterrupted one's.
+HARDNESS_RTOL = 1e-6
+
+
+def _records(folder: Path) -> list[dict]:
+    path = folder / "probes.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> tuple[list[dict], float]:
+    """The records of an uninterrupted session, and its wall time (s)."""
+    out = tmp_path_factory.mktemp("uninterrupted") / "session"
+    t = time.monotonic()
+    done = subprocess.run(
+        [*HARDPROBE, *ARGV, "--out", str(out)], capture_output=True, text=True, timeout=PATIENCE
+    )
+    assert done.returncode == 0, done.stderr
+    return _records(out), time.monotonic() - t
+
+
+def interrupt_and_resume(folder: Path, sig: int, delay: float) -> dict:
+    """Starts a session, sends ``sig`` ``delay`` s after it wrote its session.yaml (SIGINT: and
+    once a probe is logged, so the session is in its probing loop), resumes it; returns what
+    happened."""
+    out = folder / "session"
+    process = subprocess.Popen(
+        [*HARDPROBE, *ARGV, "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        limit = time.monotonic() + PATIENCE
+        while not (out / "session.yaml").exists() and time.monotonic() < limit:
+            assert process.poll() is None, process.communicate()[1]
+            time.sleep(0.05)
+        deadline = time.monotonic() + delay
+        while time.monotonic() < deadline and process.poll() is None:
+            time.sleep(0.05)
+        if sig == signal.SIGINT:
+            limit = time.monotonic() + PATIENCE
+            while not _records(out) and process.poll() is None and time.monotonic() < limit:
+                time.sleep(0.05)
+        if process.poll() is None:
+            os.kill(process.pid, sig)
+        _, first_err = process.communicate(timeout=PATIENCE)
+    finally:
+        process.kill()
+        process.wait(timeout=60)
+    before = _records(out)
+    resumed = subprocess.run(
+        [*HARDPROBE, "simulate", "--resume", str(out), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=PATIENCE,
+    )
+    return {
+        "code": process.returncode,
+        "first_err": first_err,
+        "before": before,
+        "resumed": resumed,
+        "after": _records(out),
+        "summary": json.loads((out / "summary.json").read_text()),
+    }
+
+
+def check_same_session(run: dict, expected: list[dict]) -> None:
+    """The resumed folder holds the uninterrupted session's probes; the probes logged before
+    the cut are kept byte for byte; the replay reproduced every logged target."""
+    resumed = run["resumed"]
+    assert resumed.returncode == 0, resumed.stderr
+    assert "Traceback" not in resumed.stderr + run["first_err"]
+    assert "replay:" not in resumed.stderr, resumed.stderr  # no ReplayWarning
+    after = run["after"]
+    assert after[: len(run["before"])] == run["before"], "a logged probe was changed"
+    assert [r["index"] for r in after] == [r["index"] for r in expected]
+    for got, want in zip(after, expected, strict=True):
+        index = got["index"]
+        for key in ("phase", "direction", "target", "status"):
+            assert got[key] == want[key], f"probe {index}: {key} {got[key]} != {want[key]}"
+        k, k0 = got["hardness_n_per_mm"], want["hardness_n_per_mm"]
+        assert (k is None) == (k0 is None), f"probe {index}: hardness {k} != {k0}"
+        if k is not None:
+            assert math.isclose(k, k0, rel_tol=HARDNESS_RTOL), f"probe {index}: {k} != {k0}"
+    summary = run["summary"]
+    assert summary["probes"] == len(expected)
+    segments = summary["segments"]
+    assert math.isclose(summary["robot_time_s"], sum(s["robot_time_s"] for s in segments))
+    assert segments[-1]["ended"] == "completed"
+
+
+def resumes_to_the_uninterrupted_session(folder: Path, uninterrupted, sig: int, seed: int):
+    """``sig`` at a random moment (seeded by ``seed``) within the uninterrupted session's wall
+    time, then ``--resume``; the folder must end as the uninterrupted session's."""
+    expected, wall = uninterrupted
+    moment = random.Random(seed).uniform(0.0, 0.95 * wall)
+    run = interrupt_and_resume(folder, sig, moment)
+    name = signal.Signals(sig).name
+    print(f"\n{name} at {moment:.1f} s: exit {run['code']}, {len(run['before'])} probes before")
+    if sig == signal.SIGINT:
+        assert run["code"] in (130, 0), run["first_err"]
+    check_same_session(run, expected)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def test_an_interrupted_session_resumes_to_the_uninterrupted_one(sig, tmp_path, uninterrupted):
+    resumes_to_the_uninterrupted_session(tmp_path, uninterrupted, sig, seed=int(sig))
+
+
+@pytest.mark.soak
+@pytest.mark.parametrize("case", range(10))
+def test_ten_sigkills_at_random_moments(case, tmp_path, uninterrupted):
+    resumes_to_the_uninterrupted_session(tmp_path, uninterrupted, signal.SIGKILL, 1000 + case)
+
+
+@pytest.mark.soak
+@pytest.mark.parametrize("case", range(5))
+def test_five_sigints_at_random_moments(case, tmp_path, uninterrupted):
+    resumes_to_the_uninterrupted_session(tmp_path, uninterrupted, signal.SIGINT, 2000 + case)
+
+
+# --- the session's runs in summary.json ----------------------------------------------------------
+def _record(index: int, t_start: float, t_end: float, status: str = "ok") -> dict:
+    return {"index": index, "status": status, "t_start": t_start, "t_end": t_end}
+
+
+def test_killed_runs_count_to_their_last_probe_and_a_summary_keeps_the_rest(tmp_path):
+    records = [_record(0, 0.0, 6.0), _record(1, 6.0, 12.0), _record(2, 12.0, 18.5)]
+    # Killed after probe 1 (no summary), resumed from 12.0 (the sim's restart point), killed.
+    (killed,) = earlier_segments(tmp_path, records)
+    assert (killed["start_s"], killed["end_s"], killed["probes_done"]) == (0.0, 18.5, 3)
+    assert killed["wall_time_s"] is None and killed["ended"] == "killed"
+    # A run that ended by itself (its summary), then one killed on the real cell (time from 0).
+    first = {**killed, "end_s": 12.0, "robot_time_s": 12.0, "probes_done": 2,
+             "wall_time_s": 30.0, "ended": "interrupted"}  # fmt: skip
+    (tmp_path / "summary.json").write_text(json.dumps({"segments": [first]}))
+    records[2] = _record(2, 0.5, 7.0)
+    got = earlier_segments(tmp_path, [*records, _record(3, 0.2, 5.0)])
+    assert [(s["start_s"], s["end_s"], s["ended"]) for s in got] == [
+        (0.0, 12.0, "interrupted"),
+        (0.0, 7.0, "killed"),
+        (0.0, 5.0, "killed"),
+    ]
+    assert sum(s["robot_time_s"] for s in got) == 24.0
+
+
+def test_a_summary_that_does_not_match_the_log_is_not_used(tmp_path):
+    (tmp_path / "summary.json").write_text('{"segments": [{"probes_done": 9}]}')
+    assert [s["probes_done"] for s in earlier_segments(tmp_path, [_record(0, 0, 5)])] == [1]
+    (tmp_path / "summary.json").write_text("garbage")
+    assert earlier_segments(tmp_path, []) == []
