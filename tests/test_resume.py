@@ -38,21 +38,19 @@ def _records(folder: Path) -> list[dict]:
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory) -> tuple[list[dict], float]:
-    """The records of an uninterrupted session, and its wall time (s)."""
+def uninterrupted(tmp_path_factory) -> list[dict]:
+    """The records of an uninterrupted session."""
     out = tmp_path_factory.mktemp("uninterrupted") / "session"
-    t = time.monotonic()
     done = subprocess.run(
         [*HARDPROBE, *ARGV, "--out", str(out)], capture_output=True, text=True, timeout=PATIENCE
     )
     assert done.returncode == 0, done.stderr
-    return _records(out), time.monotonic() - t
+    return _records(out)
 
 
-def interrupt_and_resume(folder: Path, sig: int, delay: float) -> dict:
-    """Starts a session, sends ``sig`` ``delay`` s after it wrote its session.yaml (SIGINT: and
-    once a probe is logged, so the session is in its probing loop), resumes it; returns what
-    happened."""
+def interrupt_and_resume(folder: Path, sig: int, after: int, delay: float) -> dict:
+    """Starts a session, sends ``sig`` ``delay`` s after it logged ``after`` probes (0: after it
+    wrote its session.yaml), resumes it; returns what happened."""
     out = folder / "session"
     process = subprocess.Popen(
         [*HARDPROBE, *ARGV, "--out", str(out)],
@@ -62,16 +60,13 @@ def interrupt_and_resume(folder: Path, sig: int, delay: float) -> dict:
     )
     try:
         limit = time.monotonic() + PATIENCE
-        while not (out / "session.yaml").exists() and time.monotonic() < limit:
+        while not (out / "session.yaml").exists() or len(_records(out)) < after:
             assert process.poll() is None, process.communicate()[1]
+            assert time.monotonic() < limit, f"no {after} probes within {PATIENCE:.0f} s"
             time.sleep(0.05)
         deadline = time.monotonic() + delay
         while time.monotonic() < deadline and process.poll() is None:
             time.sleep(0.05)
-        if sig == signal.SIGINT:
-            limit = time.monotonic() + PATIENCE
-            while not _records(out) and process.poll() is None and time.monotonic() < limit:
-                time.sleep(0.05)
         if process.poll() is None:
             os.kill(process.pid, sig)
         _, first_err = process.communicate(timeout=PATIENCE)
@@ -121,13 +116,20 @@ def check_same_session(run: dict, expected: list[dict]) -> None:
 
 
 def resumes_to_the_uninterrupted_session(folder: Path, uninterrupted, sig: int, seed: int):
-    """``sig`` at a random moment (seeded by ``seed``) within the uninterrupted session's wall
-    time, then ``--resume``; the folder must end as the uninterrupted session's."""
-    expected, wall = uninterrupted
-    moment = random.Random(seed).uniform(0.0, 0.95 * wall)
-    run = interrupt_and_resume(folder, sig, moment)
+    """``sig`` at a random moment (seeded by ``seed``): a random number of probes logged (for
+    SIGINT at least one, so the session is in its probing loop), then 0-8 s into the next one
+    (a probe takes 6-12 s here); then ``--resume``. The folder must end as the uninterrupted
+    session's."""
+    expected = uninterrupted
+    rng = random.Random(seed)
+    after = rng.randrange(1 if sig == signal.SIGINT else 0, len(expected))
+    delay = rng.uniform(0.0, 8.0)
+    run = interrupt_and_resume(folder, sig, after, delay)
     name = signal.Signals(sig).name
-    print(f"\n{name} at {moment:.1f} s: exit {run['code']}, {len(run['before'])} probes before")
+    print(
+        f"\n{name} {delay:.1f} s after probe {after}: exit {run['code']}, "
+        f"{len(run['before'])} probes kept, {len(run['summary']['segments'])} runs"
+    )
     if sig == signal.SIGINT:
         assert run["code"] in (130, 0), run["first_err"]
     check_same_session(run, expected)
