@@ -18,6 +18,7 @@ import argparse
 import json
 import math
 import os
+import sys
 import warnings
 import xml.parsers.expat
 from dataclasses import fields
@@ -25,8 +26,8 @@ from pathlib import Path
 
 import yaml
 
-from hardprobe.catalogue import CATALOGUE, resolve_object
-from hardprobe.planning.strategies import STRATEGIES
+from hardprobe.catalogue import CATALOGUE, DEFAULT_OBJECT, resolve_object
+from hardprobe.planning.strategies import DEFAULT_STRATEGY, STRATEGIES
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.session_files import T0_NAME, check_sealed_text, read_t0
 
@@ -63,6 +64,15 @@ RESUME_FIXED = {
     "seed": "session.seed",
     "out": None,
 }
+#: The values a spec file that leaves them out takes (SessionSpec's and SessionConfig's defaults; the test
+#: of the key lists checks them).
+SPEC_DEFAULTS = {
+    "object": DEFAULT_OBJECT,
+    "session.num1": 10,
+    "session.num2": 30,
+    "session.strategy": DEFAULT_STRATEGY,
+    "session.seed": 0,
+}
 #: Options that may change from one segment of a session to the next.
 RESUME_FREE = ("meshcat", "record", "no_progress", "yes")
 
@@ -77,15 +87,9 @@ def show_warnings_as_lines() -> None:
 
     def show(message, category, filename, lineno, file=None, line=None):
         text = " ".join(str(message).split())
-        print(f"hardprobe: warning: {text}", file=file or _stderr())
+        print(f"hardprobe: warning: {text}", file=file or sys.stderr)
 
     warnings.showwarning = show
-
-
-def _stderr():
-    import sys
-
-    return sys.stderr
 
 
 # --- values ----------------------------------------------------------------------------------
@@ -331,7 +335,7 @@ def check_spec_tree(tree, where: str) -> None:
     if not isinstance(tree, dict):
         raise UsageError(f"{where} holds {_kind(tree)}, not a mapping of settings")
     _check_keys(tree, SPEC_KEYS, f"{where} ")
-    obj = tree.get("object", "raw_steak")
+    obj = tree.get("object", DEFAULT_OBJECT)
     if not isinstance(obj, str) or not obj.strip():
         raise UsageError(f"{where} object must be a name or an SDF path, got {obj!r}")
     if tree.get("object_pose") is not None:
@@ -438,10 +442,8 @@ def check_resume(args: argparse.Namespace) -> dict:
                 "keeps its folder and its session.yaml"
             )
         logged = _spec_value(tree, key)
-        if logged is None and key == "object":
-            logged = "raw_steak"
-        if logged is None and key.startswith("session."):
-            continue  # the spec's default; compared by the typed loader's value below
+        if logged is None:
+            logged = SPEC_DEFAULTS.get(key)
         if not _same(option, given, logged):
             shown = " ".join(map(str, given)) if isinstance(given, list) else given
             raise UsageError(
@@ -481,7 +483,7 @@ def check_session_args(args: argparse.Namespace, driver: str) -> None:
     if obj is None:
         obj = getattr(args, "object_name", None)
     if driver == "sim":
-        check_object("--object", obj if obj is not None else spec.get("object", "raw_steak"))
+        check_object("--object", obj if obj is not None else spec.get("object", DEFAULT_OBJECT))
         if args.object_pose is not None:
             check_pose("--object-pose", list(args.object_pose))
     elif obj is not None and not obj.strip():

@@ -26,6 +26,7 @@ from hardprobe.catalogue import CATALOGUE
 from hardprobe.cli import build_parser
 from hardprobe.cli.validation import (
     SESSION_KEYS,
+    SPEC_DEFAULTS,
     SPEC_KEYS,
     UsageError,
     check_model_file,
@@ -398,6 +399,12 @@ def test_the_spec_key_lists_match_the_dataclasses():
 
     assert tuple(f.name for f in dc.fields(SessionSpec)) == SPEC_KEYS
     assert tuple(f.name for f in dc.fields(SessionConfig)) == SESSION_KEYS
+    spec = SessionSpec()
+    for key, value in SPEC_DEFAULTS.items():
+        node = spec
+        for part in key.split("."):
+            node = getattr(node, part)
+        assert node == value, key
 
 
 @pytest.mark.parametrize("name", list(CATALOGUE))
