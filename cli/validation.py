@@ -64,8 +64,8 @@ RESUME_FIXED = {
     "seed": "session.seed",
     "out": None,
 }
-#: The values a spec file that leaves them out takes (SessionSpec's and SessionConfig's defaults; the test
-#: of the key lists checks them).
+#: The values of the keys a spec file leaves out (SessionSpec's and SessionConfig's defaults;
+#: the test of the key lists checks them).
 SPEC_DEFAULTS = {
     "object": DEFAULT_OBJECT,
     "session.num1": 10,

@@ -3,10 +3,11 @@ moments, or stopped with SIGINT, then resumed, against one uninterrupted session
 seed: the same probe indices, targets (phase, direction, point), statuses and hardness.
 
 The default tier runs one SIGKILL and one SIGINT; ``pytest -m soak tests/test_resume.py`` runs
-the issue's 10 SIGKILLs and 5 SIGINTs (20.5 min at load average 6-8 on 2 cores). Hardness is compared to a
-relative 1e-6: the resumed run starts from the logged T0, the arm's logged joints and the logged
-robot time, so only the arm's residual motion at the cut (which a restart at rest does not
-have) is left. Every wait is on a file or the process; deadlines are minutes.
+the issue's 10 SIGKILLs and 5 SIGINTs (20.5 min at load average 6-8 on 2 cores). Hardness is
+compared to a relative 1e-6 (measured: ~1e-9): the resumed run starts from the logged T0, the
+arm's logged joints, the logged robot time and the load cell's sample count at that time, so
+only the arm's residual motion at the cut (a restart is at rest) is left. Every wait is on a
+file or the process; deadlines are minutes.
 """
 
 from __future__ import annotations
