@@ -16,10 +16,17 @@ from __future__ import annotations
 
 import argparse
 import logging
+import warnings
 
 from hardprobe.catalogue import CATALOGUE, DEFAULT_OBJECT
 from hardprobe.cli.exit_codes import EXIT_FAULT, EXIT_INTERRUPTED, exit_code_of
 from hardprobe.cli.log_setup import configure_logging
+from hardprobe.cli.validation import (
+    check_cell_args,
+    check_compare_args,
+    check_session_args,
+    show_warnings_as_lines,
+)
 from hardprobe.planning.strategies import DEFAULT_STRATEGY, STRATEGIES
 from hardprobe.versions import versions
 
@@ -40,6 +47,7 @@ def _cmd_objects(args: argparse.Namespace) -> int:
 def _cmd_compare(args: argparse.Namespace) -> int:
     from hardprobe.compare import compare_sessions
 
+    check_compare_args(args)
     c = compare_sessions(args.dir_a, args.dir_b)
     print(f"  {'session':<14} {'probes':>6} {'median N/mm':>12} {'map median N/mm':>16}")
     for name, n, med, mapped in (
@@ -56,6 +64,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_cell(args: argparse.Namespace) -> int:
+    check_cell_args(args)
     from hardprobe.cli.cell import cell_command
     from hardprobe.cli.session_command import open_meshcat
 
@@ -69,12 +78,14 @@ def _cmd_scenario(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    check_session_args(args, "sim")
     from hardprobe.cli.session_command import session_command
 
     return session_command(args, "sim")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    check_session_args(args, "hardware")
     from hardprobe.cli.session_command import session_command
 
     return session_command(args, "hardware")
@@ -313,7 +324,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     configure_logging(args.verbose, args.quiet)
     try:
-        return args.run(args)
+        with warnings.catch_warnings():
+            show_warnings_as_lines()
+            return args.run(args)
     except (ValueError, OSError, RuntimeError) as error:
         log.error("%s", error)
         log.debug("where it was raised", exc_info=True)

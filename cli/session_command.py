@@ -17,9 +17,11 @@ from pathlib import Path
 
 from hardprobe.catalogue import resolve_object
 from hardprobe.cli.exit_codes import EXIT_DONE, EXIT_FAULT, EXIT_INTERRUPTED, EXIT_RUNTIME
+from hardprobe.cli.validation import resume_changes
+from hardprobe.session_files import T0_NAME
 from hardprobe.station.runner import SessionOutcome, run_session
 from hardprobe.station.scenario import Scenario, pose
-from hardprobe.station.spec import SessionSpec, load_spec, read_spec, write_spec
+from hardprobe.station.spec import SPEC_FILE, SessionSpec, load_spec, read_spec, write_spec
 from hardprobe.versions import versions
 
 #: The command of each scenario driver.
@@ -77,7 +79,11 @@ def cell_scenario(spec: SessionSpec, driver: str) -> Scenario:
 
 
 def session_command(args: argparse.Namespace, driver: str) -> int:
-    """Runs the session the options ask for on the cell of ``driver`` (``sim``/``hardware``)."""
+    """Runs the session the options ask for on the cell of ``driver`` (``sim``/``hardware``).
+
+    The options were checked first (:mod:`hardprobe.cli.validation`). A new session that fails
+    before its first probe is logged leaves nothing behind: its ``session.yaml`` and the folders
+    it created are removed."""
     spec, out = session_spec(args, driver)
     scenario = cell_scenario(spec, driver)
     config = spec.session
@@ -90,11 +96,14 @@ def session_command(args: argparse.Namespace, driver: str) -> int:
         log.info(
             "hardprobe run: %s on the UR5e at %s, %s", name, scenario.hardware.robot.ip, counts
         )
+    if args.resume:
+        changes = resume_changes(args)
+        applied = f"; for this run only: {' '.join(changes)}" if changes else ""
+        log.info("resuming %s with the settings of its session.yaml%s", out, applied)
+    created = [] if args.resume else _missing_folders(out)
     try:
         if driver == "hardware" and args.dry_run:
             return dry_run(scenario, config, args.dry_run_samples)
-        if not args.resume and (out / "probes.jsonl").exists():
-            raise ValueError(f"{out} already holds a session; use --resume {out} or another --out")
         if driver == "hardware" and not args.yes:
             _confirm_motion(scenario)
         record = driver == "sim" and args.record
@@ -104,12 +113,39 @@ def session_command(args: argparse.Namespace, driver: str) -> int:
             spec.versions, spec.effective_scenario = versions(), scenario
             write_spec(spec, out)
         outcome = _run(scenario, spec, name, out, args, meshcat, record)
-    except OSError as error:  # connection, serial port or camera: one line, no traceback
-        if isinstance(error, FileNotFoundError):
-            raise
-        log.error("%s", error)
-        return EXIT_RUNTIME
+    except BaseException as error:
+        if not args.resume:
+            _remove_unstarted(out, created)
+        if isinstance(error, OSError) and not isinstance(error, FileNotFoundError):
+            # connection, serial port or camera: one line, no traceback
+            log.error("%s", error)
+            return EXIT_RUNTIME
+        raise
     return _report(outcome, driver, out)
+
+
+def _missing_folders(out: Path) -> list[Path]:
+    """``out`` and its parents that do not exist yet, deepest first."""
+    missing = []
+    for folder in (out, *out.parents):
+        if folder.exists():
+            break
+        missing.append(folder)
+    return missing
+
+
+def _remove_unstarted(out: Path, created: list[Path]) -> None:
+    """Removes what a new session wrote when it logged no probe: its spec, its T0, an empty
+    probe log, and the folders it created (if empty)."""
+    probe_log = out / "probes.jsonl"
+    if probe_log.is_file() and probe_log.stat().st_size > 0:
+        return
+    for path in (out / SPEC_FILE, out / T0_NAME, probe_log):
+        if path.is_file():
+            path.unlink()
+    for folder in created:
+        if folder.is_dir() and not any(folder.iterdir()):
+            folder.rmdir()
 
 
 def _run(scenario, spec, name, out, args, meshcat, record) -> SessionOutcome:
@@ -165,13 +201,19 @@ def print_outcome(outcome: SessionOutcome) -> None:
         ("object", s["object"]),
         ("probes", f"{s['probes']} ({statuses})"),
         ("median probed hardness", "-" if median is None else f"{median:.4f} N/mm"),
-        ("robot (simulated) time", f"{outcome.sim_time:.1f} s"),
-        ("wall time", f"{outcome.wall_time:.1f} s"),
+        ("robot (simulated) time", _times(s["robot_time_s"], outcome.sim_time, s)),
+        ("wall time", _times(s["wall_time_s"], outcome.wall_time, s)),
         ("outputs", str(outcome.out_dir)),
     ]
     width = max(len(k) for k, _ in rows)
     for key, value in rows:
         print(f"  {key:<{width}}  {value}")
+
+
+def _times(total: float, this_run: float, summary: dict) -> str:
+    """A session's time (s), and this run's when the session had several runs."""
+    runs = len(summary.get("segments", ()))
+    return f"{total:.1f} s" + (f" ({runs} runs; this one {this_run:.1f} s)" if runs > 1 else "")
 
 
 def open_meshcat(wanted: bool):
