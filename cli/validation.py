@@ -24,12 +24,11 @@ import xml.parsers.expat
 from dataclasses import fields
 from pathlib import Path
 
-import yaml
-
 from hardprobe.catalogue import CATALOGUE, DEFAULT_OBJECT, resolve_object
 from hardprobe.planning.strategies import DEFAULT_STRATEGY, STRATEGIES
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.session_files import T0_NAME, check_sealed_text, read_t0
+from hardprobe.yaml_check import SchemaError, Tagged, parse_yaml
 
 #: Most probes a phase may ask for: the GP's cost grows as n^3, and 1000 probes are about
 #: 1.5 h of robot time at the protocol's ~5 s per probe.
@@ -39,7 +38,15 @@ MAX_SEED = 2**32 - 1
 #: The keys of a session spec (``hardprobe.station.spec.SessionSpec``) and of its ``session``
 #: (``hardprobe.station.session.SessionConfig``); tests/test_cli_bad_input.py checks they
 #: match the dataclasses.
-SPEC_KEYS = ("object", "object_pose", "scenario", "scenario_text", "session")
+SPEC_KEYS = (
+    "object",
+    "object_pose",
+    "scenario",
+    "scenario_text",
+    "session",
+    "versions",
+    "effective_scenario",
+)
 SESSION_KEYS = (
     "num1",
     "num2",
@@ -123,13 +130,33 @@ def _finite(value) -> bool:
 
 
 def check_pose(name: str, value) -> list[float]:
-    """Six finite numbers [x, y, z, roll, pitch, yaw] (m, rad)."""
+    """Six finite numbers [x, y, z, roll, pitch, yaw] (m, degrees)."""
     if not isinstance(value, list | tuple) or len(value) != 6:
         raise UsageError(f"{name} needs 6 numbers [x, y, z, roll, pitch, yaw], got {value!r}")
     bad = [v for v in value if not _finite(v)]
     if bad:
         raise UsageError(f"{name} must be 6 finite numbers, got {bad[0]!r} in {list(value)}")
     return [float(v) for v in value]
+
+
+def pose_of_tree(name: str, tree) -> list[float]:
+    """[x, y, z, roll, pitch, yaw] (m, degrees) of a pose as a spec writes it:
+    ``{translation: [x, y, z], rotation: !Rpy {deg: [roll, pitch, yaw]}}`` (rotation optional)."""
+    shape = "{translation: [x, y, z], rotation: !Rpy {deg: [roll, pitch, yaw]}}"
+    if isinstance(tree, list):
+        raise UsageError(
+            f"{name} is a pose {shape} (m, degrees), not a list of numbers (the older format)"
+        )
+    if not isinstance(tree, dict) or not set(tree) <= {"translation", "rotation"}:
+        raise UsageError(f"{name} must be a pose {shape}, got {tree!r}")
+    translation = tree.get("translation", [0.0, 0.0, 0.0])
+    rotation = tree.get("rotation", Tagged("Rpy", {"deg": [0.0, 0.0, 0.0]}))
+    if not (isinstance(rotation, Tagged) and rotation.tag == "Rpy"):
+        raise UsageError(f"{name}.rotation must be !Rpy {{deg: [roll, pitch, yaw]}}")
+    deg = rotation.value.get("deg") if isinstance(rotation.value, dict) else None
+    if not isinstance(translation, list) or not isinstance(deg, list):
+        raise UsageError(f"{name} must be a pose {shape}, got {tree!r}")
+    return check_pose(name, [*translation, *deg])
 
 
 def check_totals(name: str, num1: int, num2: int) -> None:
@@ -157,12 +184,9 @@ def _read_text(path: Path, what: str) -> str:
 def _yaml(text: str, where: str):
     """The YAML document ``text`` (``where``: the file or option, for the message)."""
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        problem = getattr(error, "problem", None) or type(error).__name__
-        at = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
-        raise UsageError(f"{where}{at}: not valid YAML ({problem})") from None
+        return parse_yaml(text, where)
+    except SchemaError as error:
+        raise UsageError(str(error)) from None
 
 
 def check_yaml_mapping_file(path: str | Path, what: str) -> dict:
@@ -339,7 +363,7 @@ def check_spec_tree(tree, where: str) -> None:
     if not isinstance(obj, str) or not obj.strip():
         raise UsageError(f"{where} object must be a name or an SDF path, got {obj!r}")
     if tree.get("object_pose") is not None:
-        check_pose(f"{where} object_pose", tree["object_pose"])
+        pose_of_tree(f"{where} object_pose", tree["object_pose"])
     if tree.get("scenario") is not None and not isinstance(tree["scenario"], str):
         raise UsageError(f"{where} scenario must be a file name or null, got {tree['scenario']!r}")
     text = tree.get("scenario_text")
@@ -405,7 +429,7 @@ def _same(option: str, given, logged) -> bool:
     if option in ("object", "scenario") and isinstance(given, str) and isinstance(logged, str):
         return Path(given).expanduser().resolve() == Path(logged).expanduser().resolve()
     if option == "object_pose" and given is not None and logged is not None:
-        return [float(v) for v in given] == [float(v) for v in logged]
+        return [float(v) for v in given] == pose_of_tree("session.yaml object_pose", logged)
     return given == logged
 
 
@@ -492,7 +516,10 @@ def check_session_args(args: argparse.Namespace, driver: str) -> None:
     if scenario is not None:
         check_yaml_mapping_file(scenario, "--scenario" if args.scenario else "scenario")
     elif driver == "hardware":
-        raise UsageError("run needs --scenario CELL.yaml (see hardware/cell.yaml)")
+        raise UsageError(
+            "run needs --scenario CELL.yaml: write the template with "
+            "`hardprobe scenario --write cell.yaml`, then fill in the cell's values"
+        )
     if args.scenario_text is not None:
         check_yaml_text("--scenario-text", args.scenario_text)
     if args.out is not None:

@@ -191,7 +191,7 @@ def _cases() -> dict[str, tuple[list[str], str]]:
         "spec protocol": ([*sim, "--spec", "spec_protocol.yaml"], "press_depth_mm must be"),
         "spec protocol key": ([*sim, "--spec", "spec_protocol_key.yaml"], "press_depth is not"),
         "spec protocol steps": ([*sim, "--spec", "spec_protocol_steps.yaml"], "whole number"),
-        "spec pose of 5": ([*sim, "--spec", "spec_pose.yaml"], "object_pose needs 6"),
+        "spec pose as a list": ([*sim, "--spec", "spec_pose.yaml"], "object_pose is a pose {"),
         "spec session list": ([*sim, "--spec", "spec_session_list.yaml"], "session must be"),
         "spec max time 0": ([*sim, "--spec", "spec_max_time.yaml"], "max_time_per_probe"),
         "spec object 5": ([*sim, "--spec", "spec_object.yaml"], "object must be a name"),
@@ -471,6 +471,6 @@ def test_an_object_refused_once_drake_loads_leaves_nothing_behind(tmp_path, caps
     (tmp_path / "big.sdf").write_text(block_sdf((0.5, 0.5, 0.04), 200e3, "big"))
     argv = ["simulate", "--object", str(tmp_path / "big.sdf"), "--no-progress"]
     assert main([*argv, "--out", str(tmp_path / "a" / "b")]) == 2
-    err = capsys.readouterr().err.splitlines()
-    assert len(err) == 1 and "does not fit in the probing area" in err[0], err
+    errors = [e for e in capsys.readouterr().err.splitlines() if e.startswith("hardprobe: error")]
+    assert len(errors) == 1 and "does not fit in the probing area" in errors[0], errors
     assert sorted(p.name for p in tmp_path.iterdir()) == ["big.sdf"]

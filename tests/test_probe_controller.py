@@ -68,7 +68,7 @@ def write_block(path: Path, modulus: float) -> Path:
 def make_scenario(sdf: Path):
     x, y, z = CENTER
     return load_scenario(
-        data=f"object: {{name: {sdf}, pose: [{x}, {y}, {z}, 0, 0, 0]}}\n"
+        data=f"object: {{name: {sdf}, pose: {{translation: [{x}, {y}, {z}]}}}}\n"
         f"arm: {{command_period: {PERIOD}}}"
     )
 
