@@ -76,7 +76,7 @@ def test_ctrl_c_on_the_fake_cell_finishes_the_probe_stops_cleanly_and_resumes(
         code = main(["run", "--resume", str(out), "--yes", "--no-progress"])
     captured = capsys.readouterr()
     assert code == 0, captured.err[-2000:]
-    assert "for this run only: --no-progress --yes" in captured.out
+    assert "for this run only: --no-progress --yes" in captured.err  # logged
     resumed = check_session_folder(out, 3)
     assert resumed[: len(records)] == records
 
