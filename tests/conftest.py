@@ -14,6 +14,7 @@ import pytest
 NEEDS_UR_RTDE = frozenset(
     {
         "test_hardware_cell_process.py",
+        "test_hardware_interrupt.py",
         "test_hardware_session.py",
         "test_hardware_station.py",
         "test_hardware_ur_driver.py",
