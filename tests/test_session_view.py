@@ -106,32 +106,42 @@ def test_a_recording_does_not_grow_with_the_map_snapshots():
     assert twenty - two < 40_000, (two, twenty)
 
 
+def _screenshot(html, png, profile, attempts: int = 3) -> None:
+    """Chromium's headless screenshot of ``html`` after 3 s of virtual time (the recording loads
+    in well under that). Software WebGL makes the real time per virtual second vary from run to
+    run (2-150 s measured for 15 s of virtual time), and a run now and then never returns, so
+    each attempt is cut at 120 s and tried again, up to ``attempts`` times."""
+    command = [
+        "chromium",
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={profile}",
+        f"--screenshot={png}",
+        "--window-size=1280,800",
+        "--virtual-time-budget=3000",
+        html.as_uri(),
+    ]
+    for _ in range(attempts):
+        try:
+            subprocess.run(command, check=True, capture_output=True, timeout=120)
+            return
+        except subprocess.TimeoutExpired:
+            shutil.rmtree(profile, ignore_errors=True)
+    pytest.fail(f"chromium did not write a screenshot in {attempts} attempts of 120 s")
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed")
 def test_a_screenshot_of_the_recording_shows_the_object_large_and_the_legend(tmp_path):
     html = tmp_path / "meshcat.html"
     html.write_text(_recording(5))
     png = tmp_path / "shot.png"
-    subprocess.run(
-        [
-            "chromium",
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--no-first-run",
-            f"--user-data-dir={tmp_path / 'profile'}",
-            f"--screenshot={png}",
-            "--window-size=1280,800",
-            "--virtual-time-budget=15000",
-            html.as_uri(),
-        ],
-        check=True,
-        capture_output=True,
-        timeout=120,
-    )
+    _screenshot(html, png, tmp_path / "profile")
     import matplotlib.image
 
     rgb = (matplotlib.image.imread(png)[:, :, :3] * 255).astype(int)
