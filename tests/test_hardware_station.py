@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import open3d as o3d
@@ -152,6 +153,31 @@ def test_a_protective_stop_mid_motion_is_reported_and_raised(soft):
     assert "fault:protective_stop" in st.GetOutputPort("hardware.fault").Eval(ctx)
     with pytest.raises(FaultError, match="protective_stop"):
         st.check(ctx)
+    assert fake.state()["unlock_requests"] == 0
+
+
+def test_halt_stops_the_arm_mid_motion_and_latches_user_stop(soft):
+    """The second Ctrl-C's ``halt`` at 0.5 s of a 0.2-1.0 s move: the arm stops short of the
+    target and does not move again, fault ``user_stop`` is latched and reported, and nothing
+    asks the controller to unlock."""
+    fake, station = soft
+    q_target = _q_pressed(0.002)
+    t_halt = []
+
+    def halt():
+        t_halt.append(time.monotonic())
+        station.halt("Ctrl-C twice: stopped by the operator")
+
+    st, ctx = _run(station, q_target, 1.5, inject=halt)
+    assert station.cell.fault is not None and station.cell.fault.kind == "user_stop"
+    assert "fault:user_stop" in st.GetOutputPort("hardware.fault").Eval(ctx)
+    with pytest.raises(FaultError, match="user_stop"):
+        st.check(ctx)
+    halted = fake.wait_for("halted", 2.0, after=t_halt[0])
+    assert not [e for e in fake.named("moving") if e["t"] > halted["t"]]
+    q_start = np.array(Q_DOWN)
+    travelled = np.abs(np.asarray(halted["q"]) - q_start).max()
+    assert travelled < 0.9 * np.abs(q_target - q_start).max()
     assert fake.state()["unlock_requests"] == 0
 
 
