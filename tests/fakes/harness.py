@@ -21,12 +21,14 @@ with the cell.yaml timings, for a machine with CPUs of its own.
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import itertools
 import json
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -59,13 +61,39 @@ TIERS = [
 ]
 
 FAKE_UR = Path(__file__).with_name("fake_ur.py")
-_hosts = itertools.count(20 + os.getpid() % 100)
 FIFO_PRIORITY = 20
+#: Loopback addresses 127.0.0.20-249; a test process claims one with an flock on a file here
+#: and holds it until it exits, so two test processes at once (pytest-xdist workers, two
+#: suites) never start fakes on, or probe for "nothing listens" at, the same address.
+_LOOPBACKS = range(20, 250)
+_LOCK_DIR = Path(tempfile.gettempdir()) / "hardprobe-fake-loopback"
+_hosts = itertools.count(os.getpid() % len(_LOOPBACKS))
+_claimed: dict[str, int] = {}  # host -> the file descriptor holding its lock
+
+
+def _claim(host: str) -> bool:
+    """Whether this process holds ``host`` now (it claims it if no other process has)."""
+    if host in _claimed:
+        return True
+    _LOCK_DIR.mkdir(exist_ok=True)
+    fd = os.open(_LOCK_DIR / host, os.O_CREAT | os.O_WRONLY, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        return False
+    _claimed[host] = fd
+    return True
 
 
 def next_loopback() -> str:
-    """A loopback address no other fake of this process uses."""
-    return f"127.0.0.{next(_hosts) % 230 + 20}"
+    """The next loopback address of this process's cycle through the ones no other test
+    process holds (an address comes round again only after every other one of this process)."""
+    for _ in _LOOPBACKS:
+        host = f"127.0.0.{_LOOPBACKS[next(_hosts) % len(_LOOPBACKS)]}"
+        if _claim(host):
+            return host
+    raise RuntimeError(f"all {len(_LOOPBACKS)} loopback addresses are held by other test processes")
 
 
 class FakeController:
