@@ -6,8 +6,10 @@ solves the standoff by IK, plans the probe line as a joint-space spline (:func:`
 the closed-form joints at knots along the line with the ball frame's rotation held, a cubic
 through them, the ball centre's distance from the line checked at fine samples), up to the
 approach limit plus the press depth or where the arm would first collide (e.g. the ball nears
-the table), and plans a collision-checked joint-space travel to the standoff (through
-safe-height waypoints when the move is long). A line too short to reach the target and press,
+the table), and plans a collision-checked joint-space travel to the standoff (one direct
+leg, or one through the safe height above an end, when the stylus stays clear of the object's
+box along it; else up, across and down through the safe height when the move is long). A line
+too short to reach the target and press,
 or no IK or travel, makes the probe unreachable; a shorter line shortens the approach for that
 probe. When the nearest standoff solution has no usable line or travel, the next few
 collision-free ones (other bracket rolls and arm branches) are tried.
@@ -39,6 +41,17 @@ _LINE_CHECK_STEP = 0.00025
 _COLLISION_CHECK_STEP = 0.001
 #: Samples per travel segment checked for collisions before moving.
 _PATH_CHECKS = 20
+#: Largest joint motion (rad) between the samples of :func:`stylus_clear` (at the ball's
+#: ~0.6 m from the shoulder, about 3 mm of ball travel).
+_STYLUS_CHECK_RAD = 0.005
+#: Parts of the stylus checked against the box: distances (m) back along the stylus axis from
+#: the ball centre and the part's radius (m), from ``models/stylus.sdf``: the ball and the
+#: 47.5 mm stem (1.5 mm radius; the ball's 2.5 mm taken for all), the load cell 50-70 mm back
+#: (6 mm radius).
+_STYLUS_PARTS = (
+    (np.linspace(0.0, 0.05, 11), BALL_RADIUS),
+    (np.linspace(0.05, 0.07, 5), 0.006),
+)
 #: Standoff solutions tried when the nearest has no usable line or travel.
 _TRIES = 4
 
@@ -151,9 +164,17 @@ def plan_line(ik: ProbeIk, protocol: ProbeProtocol, q_goal, p_WS0, u) -> ProbeLi
 def plan_travel(
     ik: ProbeIk, protocol: ProbeProtocol, q_start, q_goal, p_WS0, u
 ) -> TravelPlan | None:
-    """Joint-space travel from ``q_start`` to ``q_goal`` (rad), through the safe height above
-    the obstacle when the ball moves farther than 3 cm; None when a checked sample collides."""
-    waypoints = [np.asarray(q_start, dtype=float).copy()]
+    """Joint-space travel from ``q_start`` to ``q_goal`` (rad); None when no candidate is
+    collision-free at its checked samples.
+
+    The candidates, shortest first: one direct leg; when the ball moves farther than 3 cm, one
+    leg to the safe height above the goal's standoff then down, or up from the start's first;
+    each taken only when the stylus stays clear of the obstacle box along it
+    (:func:`stylus_clear`). The last resort, as before the direct legs: up to the safe height
+    above the start, across, down to the standoff."""
+    q_start = np.asarray(q_start, dtype=float).copy()
+    q_goal = np.asarray(q_goal, dtype=float)
+    via: list[np.ndarray] = []
     X_start = ik.ball_pose(q_start)
     p_start = X_start.translation()
     if np.linalg.norm(p_start - p_WS0) > _FAR:
@@ -167,10 +188,38 @@ def plan_travel(
         ):
             q_via = ik.solve(point, axis, seed)
             if q_via is not None:
-                waypoints.append(q_via)
-    waypoints.append(np.asarray(q_goal, dtype=float))
-    plan = TravelPlan.through(waypoints, protocol.joint_speed_rad_s, protocol.joint_accel_rad_s2)
-    for t in np.linspace(0.0, plan.duration, _PATH_CHECKS * len(plan.durations)):
-        if not ik.collision_free(plan.position(t)):
-            return None
-    return plan
+                via.append(q_via)
+    speed, accel = protocol.joint_speed_rad_s, protocol.joint_accel_rad_s2
+    candidates = [TravelPlan.through([q_start, q_goal], speed, accel)]
+    candidates += [TravelPlan.through([q_start, q, q_goal], speed, accel) for q in via]
+    for plan in sorted(candidates, key=lambda p: p.duration):
+        if stylus_clear(ik, plan) and _arm_clear(ik, plan):
+            return plan
+    plan = TravelPlan.through([q_start, *via, q_goal], speed, accel)
+    return plan if _arm_clear(ik, plan) else None
+
+
+def _arm_clear(ik: ProbeIk, plan: TravelPlan) -> bool:
+    """True when the arm's links are collision-free at the plan's checked samples."""
+    samples = np.linspace(0.0, plan.duration, _PATH_CHECKS * len(plan.durations))
+    return all(ik.collision_free(plan.position(t)) for t in samples)
+
+
+def stylus_clear(ik: ProbeIk, plan: TravelPlan) -> bool:
+    """True when, at samples of each leg at most :data:`_STYLUS_CHECK_RAD` of joint motion
+    apart, the stylus keeps the IK's clearance from the obstacle box (W): the ball and stem and
+    the load cell behind them (:data:`_STYLUS_PARTS`), each by its radius. The IK's own
+    collision check exempts the stylus from the box (it must reach into it to touch); a travel
+    that does not rise above the box needs this check instead. Without a box, True."""
+    if ik.obstacle_aabb is None:
+        return True
+    lo, hi = (np.asarray(v, dtype=float) for v in ik.obstacle_aabb)
+    for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:], strict=True):
+        n = max(2, int(np.ceil(np.max(np.abs(b - a)) / _STYLUS_CHECK_RAD)) + 1)
+        X = ik.ball_pose_closed_form(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a))
+        for back, radius in _STYLUS_PARTS:
+            p = X[:, None, :3, 3] - back[None, :, None] * X[:, None, :3, 2]
+            gap = np.linalg.norm(np.maximum(np.maximum(lo - p, p - hi), 0.0), axis=-1)
+            if np.any(gap < radius + ik.clearance):
+                return False
+    return True

@@ -18,26 +18,27 @@ UR5E_D = (0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996)
 UR5E_ALPHA = (np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0)
 
 
-def _dh(theta: float, i: int) -> np.ndarray:
-    """The 4x4 transform of DH joint i (0-based) at angle theta (rad)."""
+def _dh(theta, i: int) -> np.ndarray:
+    """The 4x4 transform of DH joint i (0-based) at angle theta (rad); (..., 4, 4) for an
+    array of angles."""
+    theta = np.asarray(theta, dtype=float)
     ct, st = np.cos(theta), np.sin(theta)
     ca, sa = np.cos(UR5E_ALPHA[i]), np.sin(UR5E_ALPHA[i])
     a, d = UR5E_A[i], UR5E_D[i]
-    return np.array(
-        [
-            [ct, -st * ca, st * sa, a * ct],
-            [st, ct * ca, -ct * sa, a * st],
-            [0.0, sa, ca, d],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+    T = np.zeros((*theta.shape, 4, 4))
+    T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa, ca, d
+    T[..., 3, 3] = 1.0
+    return T
 
 
 def forward(q) -> np.ndarray:
-    """X_base_tool0 (4x4, m) at joint positions q (6, rad)."""
-    T = np.eye(4)
-    for i, theta in enumerate(np.asarray(q, dtype=float).reshape(6)):
-        T = T @ _dh(theta, i)
+    """X_base_tool0 (4x4, m) at joint positions q (6, rad); (N, 4, 4) for q of shape (N, 6)."""
+    q = np.asarray(q, dtype=float)
+    T = _dh(q[..., 0], 0)
+    for i in range(1, 6):
+        T = T @ _dh(q[..., i], i)
     return T
 
 

@@ -6,9 +6,10 @@ import pytest
 
 from hardprobe.frames import direction_vector
 from hardprobe.models.cell import CellLayout
+from hardprobe.probing.motion import TravelPlan
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.systems.probe_ik import ProbeIk
-from hardprobe.systems.probe_planning import LINE_TOLERANCE, plan_line
+from hardprobe.systems.probe_planning import LINE_TOLERANCE, plan_line, plan_travel, stylus_clear
 
 #: A 20 x 20 x 12 cm box on the table. With the default base (x = -0.40 m, yawed pi) the
 #: x+ direction (stylus pointing away from the base) is reachable only for faces at x >~ 0,
@@ -97,6 +98,14 @@ def test_closed_form_branches_match_the_plant(ik):
             assert np.allclose(ik.ball_pose(b).GetAsMatrix4(), X.GetAsMatrix4(), atol=1e-9)
 
 
+def test_closed_form_takes_a_batch_of_configurations(ik):
+    q = np.random.default_rng(4).uniform(-np.pi, np.pi, (7, 6))
+    batch = ik.ball_pose_closed_form(q)
+    assert batch.shape == (7, 4, 4)
+    for qi, X in zip(q, batch, strict=True):
+        assert np.allclose(X, ik.ball_pose(qi).GetAsMatrix4(), atol=1e-12)
+
+
 #: The default session's raw steak: its camera cloud's bounding box (W, m).
 STEAK_MIN = np.array([-0.0656, -0.0543, -0.0017])
 STEAK_MAX = np.array([0.0684, 0.0532, 0.0285])
@@ -178,3 +187,44 @@ def test_probe_line_spline_stays_on_the_line(ik):
         assert np.linalg.norm(X.translation() - (p0 + s * u)) < LINE_TOLERANCE
         assert np.allclose(X.rotation().matrix(), R, atol=1e-6)
     assert line.q(line.reach + 1e-4) is None and line.q(-1e-4) is None
+
+
+def _standoff_q(ik, point, direction, q_seed):
+    u = direction_vector(direction)
+    p = np.asarray(point) - STANDOFF * u
+    return ik.solve(p, u, q_seed), p, u
+
+
+def test_travel_between_top_targets_is_one_direct_leg_clear_of_the_box(steak_ik):
+    """Two top targets 7 cm apart on the steak: one joint-space leg, the stylus clear of the
+    box at every sample, shorter than the legs up to the safe height, across and down."""
+    protocol = ProbeProtocol()
+    q_a, _, _ = _standoff_q(steak_ik, (-0.04, -0.03, 0.025), "z-", Q_START)
+    q_b, p_b, u = _standoff_q(steak_ik, (0.03, 0.042, 0.025), "z-", q_a)
+    travel = plan_travel(steak_ik, protocol, q_a, q_b, p_b, u)
+    assert len(travel.waypoints) == 2 and stylus_clear(steak_ik, travel)
+    z_safe = STEAK_MAX[2] + protocol.safe_clearance_m
+    ups = [
+        steak_ik.solve(np.array([*p[:2], z_safe]), u, q)
+        for p, q in ((steak_ik.ball_center(q_a), q_a), (p_b, q_b))
+    ]
+    via = TravelPlan.through(
+        [q_a, *ups, q_b], protocol.joint_speed_rad_s, protocol.joint_accel_rad_s2
+    )
+    assert travel.duration < 0.5 * via.duration
+
+
+def test_stylus_check_rejects_a_leg_through_the_box(steak_ik):
+    """From the camera-side face to the top, one joint-space leg swings the ball into the
+    steak and the table: the stylus check refuses it and the travel rises above the box."""
+    protocol = ProbeProtocol()
+    q_side, _, _ = _standoff_q(steak_ik, (0.065, -0.01, 0.018), "x-", Q_START)
+    q_top, p_top, u = _standoff_q(steak_ik, (0.0, -0.01, 0.025), "z-", q_side)
+    direct = TravelPlan.through([q_side, q_top], 3.0, 6.0)
+    assert not stylus_clear(steak_ik, direct)
+    travel = plan_travel(steak_ik, protocol, q_side, q_top, p_top, u)
+    assert len(travel.waypoints) > 2
+    highest = max(steak_ik.ball_center(q)[2] for q in travel.waypoints[1:-1])
+    assert highest > STEAK_MAX[2] + 0.05
+    # The box removed, the same leg is allowed.
+    assert stylus_clear(ProbeIk(CellLayout()), direct)
