@@ -9,18 +9,34 @@
 # it. Load the hardware part with hardprobe.hardware.config.load_hardware_config(path); the other
 # scenario sections (object, arm, ...) keep their defaults here.
 # Probe protocol: the real cell runs the same ProbeProtocol as the simulated one
-# (core/probing/protocol.py): travel at 3 rad/s and 6 rad/s^2 (the tare waits until every joint
-# is still), approach at 50 mm/s then 5 mm/s over a slow zone of 3 std of the expected surface
-# + 1 mm (>= 2 mm), press steps at 8 mm/s, retract at 100 mm/s. The speeds are within the
-# UR5e's published limits (180 deg/s per joint, 1 m/s at the TCP) and below max_joint_speed
-# here, but none has been run on the hardware yet. Until they are, run the cell slower with a
-# session spec (docs/design.md section 11), e.g.
-#   session: {protocol: {joint_accel_rad_s2: 3.0, approach_min_mm: 10.0}}
-# This file holds no protocol section: HardwareConfig has none (issue 13, not done).
+# (core/probing/protocol.py; docs/design.md section 4) with the values of `protocol:` below over
+# it. The shared protocol's speeds (travel 3 rad/s at 6 rad/s^2, approach 50 mm/s then 5 mm/s
+# over a slow zone of 3 std + 1 mm, >= 2 mm, press steps at 16 mm/s, retract 100 mm/s) are
+# within the UR5e's published limits (180 deg/s per joint, 1 m/s at the TCP) but none has been
+# run on the arm; the section keeps the slower values from before issue 13 until they are. A
+# session spec's protocol cannot override a value set here.
 driver: hardware
 hardware:
   # Station I/O period (s): robot polling, servoJ commands and force publishing, 125 Hz.
   control_period: 0.008
+  # Probe-protocol values of this cell (ProbeProtocol names and units), replacing the shared
+  # protocol's; leave a key out to run the shared value. Not verified on the arm: the values
+  # from before issue 13, slower than the simulated cell's.
+  protocol:
+    # Travel between probes (rad/s, rad/s^2): shared 3.0 and 6.0.
+    joint_speed_rad_s: 2.0
+    joint_accel_rad_s2: 3.0
+    # Approach (mm/s) outside the slow zone, and the slow zone's least length (mm): shared 50, 2.
+    fast_speed_mm_s: 20.0
+    approach_min_mm: 10.0
+    # Press steps and their acceleration (mm/s, mm/s^2): shared 16 and 1000.
+    press_speed_mm_s: 4.0
+    press_accel_mm_s2: 100.0
+    # Retract (mm/s) and the other line motions' acceleration (mm/s^2): shared 100 and 500.
+    retract_speed_mm_s: 20.0
+    line_accel_mm_s2: 100.0
+    # Wait (s) after the arm is still before the tare's readings: shared 0.05.
+    tare_settle_s: 0.1
   # SCHED_FIFO priority (1-99) of the cell process that runs the device I/O and the safety
   # loops, so other load on the PC cannot delay them; 0 = normal scheduling. Needs root,
   # CAP_SYS_NICE or an rtprio limit (/etc/security/limits.conf); else a warning, normal priority.

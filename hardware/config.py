@@ -354,6 +354,38 @@ class CameraHardwareConfig(_Section):
 
 
 @dc.dataclass
+class HardwareProtocolConfig(_Section):
+    """Probe-protocol values of this cell that replace the shared
+    :class:`hardprobe.probing.protocol.ProbeProtocol`'s (same names and units) on the hardware
+    driver: the speeds not yet verified on the arm, kept slower. A setting left out (None)
+    runs the shared protocol's value; the session spec's ``protocol`` cannot override one
+    given here (:meth:`overrides`)."""
+
+    PREFIX: typing.ClassVar[str] = "hardware.protocol"
+
+    joint_speed_rad_s: float | None = None
+    joint_accel_rad_s2: float | None = None
+    fast_speed_mm_s: float | None = None
+    approach_min_mm: float | None = None
+    press_speed_mm_s: float | None = None
+    retract_speed_mm_s: float | None = None
+    line_accel_mm_s2: float | None = None
+    press_accel_mm_s2: float | None = None
+    tare_settle_s: float | None = None
+
+    def _check_ranges(self) -> None:
+        self._positive(*(f.name for f in dc.fields(self)))
+
+    def overrides(self) -> dict[str, float]:
+        """The ProbeProtocol fields this cell sets (name: value)."""
+        return {
+            f.name: float(getattr(self, f.name))
+            for f in dc.fields(self)
+            if getattr(self, f.name) is not None
+        }
+
+
+@dc.dataclass
 class HardwareConfig(_Section):
     """The real cell. ``control_period`` is the station's I/O period (s): robot polling,
     servoJ commands and force publishing happen once per period. ``cell_priority`` is the
@@ -369,6 +401,7 @@ class HardwareConfig(_Section):
     load_cell: LoadCellHardwareConfig = dc.field(default_factory=LoadCellHardwareConfig)
     force_watchdog: ForceWatchdogConfig = dc.field(default_factory=ForceWatchdogConfig)
     camera: CameraHardwareConfig = dc.field(default_factory=CameraHardwareConfig)
+    protocol: HardwareProtocolConfig = dc.field(default_factory=HardwareProtocolConfig)
     control_period: float = 0.008
     cell_priority: int = 20
 

@@ -99,6 +99,16 @@ def probe_controller_config(scenario: Scenario) -> ProbeControllerConfig:
     )
 
 
+def cell_protocol(scenario: Scenario, protocol: ProbeProtocol) -> ProbeProtocol:
+    """The protocol the cell runs: ``protocol``, with the real cell's ``hardware.protocol``
+    values (the speeds not verified on the arm, kept slower; ``hardware/cell.yaml``) over it
+    on the hardware driver."""
+    if scenario.driver != "hardware":
+        return protocol
+    overrides = scenario.hardware.protocol.overrides()
+    return dc.replace(protocol, **overrides) if overrides else protocol
+
+
 def build_session(
     scenario: Scenario,
     config: SessionConfig,
@@ -121,7 +131,10 @@ def build_session(
     )
     planner = builder.AddNamedSystem("planner", GpPlanner(**planner_options(config)))
     controller = builder.AddNamedSystem(
-        "controller", ProbeController(probe_controller_config(scenario), protocol=config.protocol)
+        "controller",
+        ProbeController(
+            probe_controller_config(scenario), protocol=cell_protocol(scenario, config.protocol)
+        ),
     )
     if station is None:
         station = make_station(scenario, meshcat)

@@ -142,3 +142,29 @@ def test_the_hardware_path_never_imports_the_simulation_station():
         text = source.read_text()
         for name in ("contact_results", "body_poses", "query_object", "MultibodyPlant"):
             assert name not in text, f"{source.name} mentions the sim-only {name}"
+
+
+def test_the_cells_protocol_section_slows_the_shared_protocol_on_the_hardware_driver(tmp_path):
+    """cell.yaml's ``protocol:`` keeps the speeds not verified on the arm slower; the session
+    on the hardware driver runs them over its own protocol, the sim runs the shared one."""
+    from hardprobe.probing.protocol import ProbeProtocol
+    from hardprobe.station.scenario import load_scenario
+    from hardprobe.station.session import cell_protocol
+
+    fields = {f.name for f in dataclasses.fields(ProbeProtocol)}
+    overrides = load_scenario(HARDWARE / "cell.yaml").hardware.protocol.overrides()
+    assert overrides and set(overrides) <= fields
+    shared = ProbeProtocol(press_depth_mm=3.2)
+    cell = load_scenario(HARDWARE / "cell.yaml")
+    ran = cell_protocol(cell, shared)
+    for name, value in overrides.items():
+        assert getattr(ran, name) == value, name
+        # slower: a lower speed or acceleration, a longer slow zone
+        longer = name == "approach_min_mm"
+        assert value >= getattr(shared, name) if longer else value <= getattr(shared, name)
+    assert ran.press_depth_mm == 3.2  # what the cell does not set stays the session's
+    assert cell_protocol(load_scenario(), shared) is shared
+    with pytest.raises(ConfigError, match=r"hardware.protocol.joint_accel_rad_s2 must be > 0"):
+        load_hardware_config(data="hardware: {protocol: {joint_accel_rad_s2: -1.0}}")
+    with pytest.raises(ConfigError, match=r"hardware.protocol.jerk is not a setting"):
+        load_hardware_config(data="hardware: {protocol: {jerk: 1.0}}")
