@@ -33,8 +33,9 @@ forward kinematics (mm). Limits end a probe ``overload`` (retract at once), ``no
 ``timeout``.
 
 Details: the debounce and the tare count controller periods (one force reading each); line
-motions ramp at ``line_accel_mm_s2`` so the stylus's inertia does not read as force; the
-travel path is checked for collisions at samples before moving (else ``unreachable``). The
+motions ramp at ``line_accel_mm_s2`` so the stylus's inertia does not read as force (the press
+steps, in contact, at ``press_accel_mm_s2``); the travel path is checked for collisions at
+samples before moving (else ``unreachable``). The
 controller runs at the station's command period (``Scenario.command_period``: the sim's
 command interpolator differentiates at it, the real cell sends at it): 2 ms commands into a
 1 ms interpolator made a 500 Hz ripple that read as a -0.02 N offset while moving and raised
@@ -479,7 +480,7 @@ class ProbeController(LeafSystem):
             s.v_cmd,
             goal,
             1e-3 * p.press_speed_mm_s,
-            1e-3 * p.line_accel_mm_s2,
+            1e-3 * p.press_accel_mm_s2,
             self._period,
         )
         s = self._move_to(s, s_cmd, v_cmd, t)

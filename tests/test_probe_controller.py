@@ -222,13 +222,14 @@ def test_unreachable_target_does_not_move_the_arm(hard_cell):
 
 
 def test_timeout_retracts_and_ends_the_probe(tmp_path):
-    # Travel takes ~2.5 s and the approach ~2 s: a 4 s timeout strikes during the approach.
+    # Travel (one direct leg) takes ~0.8 s and the approach ~2.2 s (measured): a 2 s timeout
+    # strikes during the approach.
     scenario = make_scenario(write_block(tmp_path / "b.sdf", 3.0e6))
-    cell = Cell(scenario, ProbeProtocol(timeout_s=4.0))
+    cell = Cell(scenario, ProbeProtocol(timeout_s=2.0))
     result = cell.probe(ProbeTarget(0, 1, FACE_TARGETS["z-"], "z-"))
     assert result.status == "timeout"
     assert result.extra["time_approach_s"] > 0
-    assert result.t_end - result.t_start < 4.0 + 1.5
+    assert result.t_end - result.t_start < 2.0 + 1.5
     assert cell.ball_outside_block()
 
 

@@ -31,11 +31,14 @@ class ProbeProtocol:
     no contact within ``travel_limit_mm`` past the expected surface retracts (``no_contact``);
     a probe longer than ``timeout_s`` ends ``timeout``. Motion along the line speeds up and
     slows down at ``line_accel_mm_s2`` (the stylus's own inertia would otherwise read as
-    force: 10 g at a 20 mm/s step in 1 ms is 0.2 N; at 500 mm/s^2 it is 0.005 N); stops at
-    contact, overload and the start of the retract use ``stop_accel_mm_s2``.
+    force: 10 g at a 20 mm/s step in 1 ms is 0.2 N; at 500 mm/s^2 it is 0.005 N), the press
+    steps at ``press_accel_mm_s2`` (in contact, each sample taken once the step has stopped and
+    the force settled); stops at contact, overload and the start of the retract use
+    ``stop_accel_mm_s2``.
 
     Speeds (issue 13), within the UR5e's published limits (180 deg/s = pi rad/s per joint,
-    1 m/s TCP): travel at 3 rad/s, press steps at 8 mm/s, the retract at 100 mm/s. The approach
+    1 m/s TCP): travel at 3 rad/s, press steps at 16 mm/s and 1000 mm/s^2 (a 0.4 mm step in
+    40 ms), the retract at 100 mm/s; the tare starts 0.05 s after the arm is still. The approach
     keeps 5 mm/s over its slow zone: the stop at contact must end within 0.1 mm of the crossing.
     The travel accelerates at 6 rad/s^2: the controller tares only once the arm is still (every
     joint under 0.01 rad/s for 5 periods); without that check the arm still vibrated after
@@ -49,7 +52,7 @@ class ProbeProtocol:
     debounce_samples: int = 3
     press_depth_mm: float = 4.0
     press_step_mm: float = 0.4
-    press_speed_mm_s: float = 8.0
+    press_speed_mm_s: float = 16.0
     settle_window: int = 10
     settle_tolerance_n: float = 0.004
     settle_relative: float = 0.005
@@ -66,10 +69,11 @@ class ProbeProtocol:
     fast_speed_mm_s: float = 50.0
     retract_speed_mm_s: float = 100.0
     line_accel_mm_s2: float = 500.0
+    press_accel_mm_s2: float = 1000.0
     stop_accel_mm_s2: float = 1000.0
     timeout_s: float = 30.0
     tare_samples: int = 25
-    tare_settle_s: float = 0.1
+    tare_settle_s: float = 0.05
     min_fit_samples: int = 3
     safe_clearance_m: float = 0.08
     joint_speed_rad_s: float = 3.0
