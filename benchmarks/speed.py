@@ -155,14 +155,19 @@ OLD_PROTOCOL = {
     "line_accel_mm_s2": 100.0,
     "stop_accel_mm_s2": 1000.0,
     "tare_settle_s": 0.1,
+    "press_accel_mm_s2": 100.0,
     "joint_speed_rad_s": 2.0,
     "joint_accel_rad_s2": 3.0,
 }
+#: The protocol's press and tare numbers in main before this round (the rest as today).
+MAIN_PROTOCOL = {"press_speed_mm_s": 8.0, "press_accel_mm_s2": 500.0, "tare_settle_s": 0.1}
 #: Expected-surface stds (m) of the default session's targets (its planner: GP1's predictive
 #: std on top, the cloud's spread on the camera-side face).
 SESSION_STDS = {"z-": 0.0002, "x-": 0.001, "y-": 0.001}
 #: The simulated cell before issue 13: 1 ms plant step, R/10 ball mesh.
 OLD_CELL = "plant_config: {time_step: 0.001}\nball_resolution_hint: 0.00025\n"
+#: The simulated cell of main before this round: 4 ms plant step, R/10 ball mesh.
+MAIN_CELL = "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.00025\n"
 
 
 @dc.dataclass(frozen=True)
@@ -179,6 +184,9 @@ class Setting:
     #: session's planner gives them: GP1's ~0.2 mm on top, the cloud's ~1 mm on the x+ face);
     #: None: no std, so the fixed ``approach_distance_mm`` slow zone (before issue 13).
     surface_std: dict | None = None
+    #: Travel through the safe height above the box on every long move, as all code before
+    #: the direct legs of :func:`hardprobe.systems.probe_planning.plan_travel` did.
+    via_travel: bool = True
 
 
 SETTINGS: dict[str, Setting] = {
@@ -218,15 +226,41 @@ SETTINGS: dict[str, Setting] = {
     "new_cell": Setting("the shipped cell, old protocol", "", OLD_PROTOCOL),
     "fixed_zone": Setting(
         "the shipped defaults with main's protocol (fixed 10 mm slow zone, 3 rad/s^2)",
-        protocol={"approach_min_mm": 10.0, "joint_accel_rad_s2": 3.0},
+        protocol={**MAIN_PROTOCOL, "approach_min_mm": 10.0, "joint_accel_rad_s2": 3.0},
     ),
     "new": Setting(
-        "the shipped defaults (cell and protocol; slow zone from the targets' std)",
+        "the shipped defaults (cell, protocol, direct travel legs; slow zone from the std)",
         surface_std=SESSION_STDS,
+        via_travel=False,
+    ),
+    "main": Setting(
+        "main before this round: 4 ms step, R/10 ball, travel via the safe height",
+        MAIN_CELL,
+        MAIN_PROTOCOL,
+        surface_std=SESSION_STDS,
+    ),
+    "main_step8": Setting(
+        "main, plant step 8 ms",
+        "plant_config: {time_step: 0.008}\nball_resolution_hint: 0.00025\n",
+        MAIN_PROTOCOL,
+        surface_std=SESSION_STDS,
+    ),
+    "main_ball_r5": Setting(
+        "main, ball mesh R/5 (0.5 mm)",
+        "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.0005\n",
+        MAIN_PROTOCOL,
+        surface_std=SESSION_STDS,
+    ),
+    "main_direct": Setting(
+        "main with the direct travel leg",
+        MAIN_CELL,
+        MAIN_PROTOCOL,
+        surface_std=SESSION_STDS,
+        via_travel=False,
     ),
     "accel3": Setting(
         "new with the travel at 3 rad/s^2 (before the arrival check)",
-        protocol={"joint_accel_rad_s2": 3.0},
+        protocol={**MAIN_PROTOCOL, "joint_accel_rad_s2": 3.0},
         surface_std=SESSION_STDS,
     ),
 }
@@ -261,8 +295,28 @@ def protocol_of(setting: Setting) -> ProbeProtocol:
     return ProbeProtocol(**setting.protocol)
 
 
+def _patched(setting: Setting, stack: contextlib.ExitStack) -> None:
+    """Enters the patches that stand in for main's code in ``setting`` (the travel always via
+    the safe height)."""
+    from hardprobe.systems import probe_planning
+
+    if setting.via_travel:
+        stack.enter_context(mock.patch.object(probe_planning, "stylus_clear", _never_clear))
+
+
+def _never_clear(ik, plan) -> bool:
+    """Stands in for ``stylus_clear`` in a setting that always travels via the safe height."""
+    return False
+
+
 def run_probes(setting: Setting, object_name: str, load_cell_noise: bool, targets) -> dict:
     """Station + camera system + controller probing ``targets`` in turn; times and results."""
+    with contextlib.ExitStack() as stack:
+        _patched(setting, stack)
+        return _run_probes(setting, object_name, load_cell_noise, targets)
+
+
+def _run_probes(setting: Setting, object_name: str, load_cell_noise: bool, targets) -> dict:
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
 
@@ -341,6 +395,7 @@ def run_session_setting(setting: Setting, args, folder: Path) -> dict:
     with contextlib.ExitStack() as stack:
         if setting.keep_renderer:
             stack.enter_context(mock.patch.object(runner, "stop_rendering", _keep))
+        _patched(setting, stack)
         run_session(scenario, config, folder, object_name=args.object, progress=False)
     cpu = time.process_time() - cpu0
     session = read_session(folder)
