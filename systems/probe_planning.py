@@ -18,6 +18,7 @@ collision-free ones (other bracket rolls and arm branches) are tried.
 from __future__ import annotations
 
 import dataclasses as dc
+from collections.abc import Iterator
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
@@ -39,8 +40,10 @@ LINE_TOLERANCE = 1e-6
 #: Spacing of the spline's accuracy and collision checks along the line (m).
 _LINE_CHECK_STEP = 0.00025
 _COLLISION_CHECK_STEP = 0.001
-#: Samples per travel segment checked for collisions before moving.
+#: Samples per travel segment checked for collisions before moving, and the most joint motion
+#: (rad) between two of them.
 _PATH_CHECKS = 20
+_ARM_CHECK_RAD = 0.05
 #: Largest joint motion (rad) between the samples of :func:`stylus_clear` (at the ball's
 #: ~0.6 m from the shoulder, about 3 mm of ball travel).
 _STYLUS_CHECK_RAD = 0.005
@@ -199,10 +202,22 @@ def plan_travel(
     return plan if _arm_clear(ik, plan) else None
 
 
+def _leg_samples(plan: TravelPlan, step: float, least: int = 2) -> Iterator[np.ndarray]:
+    """Joint positions (n, 6, rad) along each leg of ``plan`` (a straight line in joint space),
+    at most ``step`` rad of joint motion apart, at least ``least`` per leg."""
+    for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:], strict=True):
+        n = max(least, int(np.ceil(np.max(np.abs(b - a)) / step)) + 1)
+        yield a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+
+
 def _arm_clear(ik: ProbeIk, plan: TravelPlan) -> bool:
-    """True when the arm's links are collision-free at the plan's checked samples."""
-    samples = np.linspace(0.0, plan.duration, _PATH_CHECKS * len(plan.durations))
-    return all(ik.collision_free(plan.position(t)) for t in samples)
+    """True when the arm's links are collision-free at :data:`_PATH_CHECKS` samples a leg, at
+    most :data:`_ARM_CHECK_RAD` of joint motion apart."""
+    return all(
+        ik.collision_free(q)
+        for leg in _leg_samples(plan, _ARM_CHECK_RAD, _PATH_CHECKS)
+        for q in leg
+    )
 
 
 def stylus_clear(ik: ProbeIk, plan: TravelPlan) -> bool:
@@ -214,9 +229,8 @@ def stylus_clear(ik: ProbeIk, plan: TravelPlan) -> bool:
     if ik.obstacle_aabb is None:
         return True
     lo, hi = (np.asarray(v, dtype=float) for v in ik.obstacle_aabb)
-    for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:], strict=True):
-        n = max(2, int(np.ceil(np.max(np.abs(b - a)) / _STYLUS_CHECK_RAD)) + 1)
-        X = ik.ball_pose_closed_form(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a))
+    for leg in _leg_samples(plan, _STYLUS_CHECK_RAD):
+        X = ik.ball_pose_closed_form(leg)
         for back, radius in _STYLUS_PARTS:
             p = X[:, None, :3, 3] - back[None, :, None] * X[:, None, :3, 2]
             gap = np.linalg.norm(np.maximum(np.maximum(lo - p, p - hi), 0.0), axis=-1)
