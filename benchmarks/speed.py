@@ -13,8 +13,8 @@ travel (from the home pose) is left out of the fit and of the estimate; the othe
 count for every probe.
 
 Run as a script, it compares named settings (:data:`SETTINGS`: the simulated cell's plant
-step, contact and ball mesh, and the probe protocol) side by side in one run, so old and new
-see the same machine load::
+step, contact and ball mesh, the probe protocol and the travel legs) side by side in one run,
+so old and new see the same machine load::
 
     .venv/bin/python -m benchmarks.speed probes [--settings old new] [--object raw_steak]
     .venv/bin/python -m benchmarks.speed session [--settings old new] [--num1 10 --num2 30]
