@@ -4,10 +4,13 @@
 #
 # PYTHON picks the interpreter (default python3.11, the oldest supported; 3.11 to 3.13 are tested):
 #   make test PYTHON=python3.13     -> venv .venv-3.13
+# TEST_WORKERS is the number of pytest-xdist workers of `make test` (default 2, this machine's
+# cores).
 # The default interpreter uses .venv; any other one .venv-<X.Y>. `make lock PYTHON=...` rewrites
 # that interpreter's lock file from a fresh venv with the newest versions pyproject.toml allows.
 
 PYTHON ?= python3.11
+TEST_WORKERS ?= 2
 # The interpreter's path: $(PYTHON) when it runs, else pyenv's copy of that name (pyenv's shims
 # only run the versions pyenv has selected).
 PY := $(shell $(PYTHON) -c 'import sys; print(sys.executable)' 2>/dev/null || \
@@ -50,8 +53,10 @@ $(STAMP): pyproject.toml $(wildcard $(LOCK)) | check-python system-deps
 demo: setup
 	$(BIN)/hardprobe simulate
 
+# pytest-xdist workers, one work unit a test module, the hardware modules one unit (never two
+# of them at once), the longest units first (tests/conftest.py).
 test: setup
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 
 lint: setup
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

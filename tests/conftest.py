@@ -1,5 +1,5 @@
 """Shared fixtures: small compliant test objects written as SDF files; the skip of the tests that
-drive the ur_rtde client where it is not installed."""
+drive the ur_rtde client where it is not installed; the groups of ``pytest -n`` (make test)."""
 
 from __future__ import annotations
 
@@ -22,13 +22,52 @@ NEEDS_UR_RTDE = frozenset(
 )
 
 
+#: Test modules that run the fakes on loopback with wall-clock deadlines and SCHED_FIFO
+#: processes: under ``pytest -n`` (``make test``) they are one work unit, so two of them never
+#: run at once on two workers.
+HARDWARE = NEEDS_UR_RTDE | {"test_hardware_fake_ur.py", "test_hardware_load_cell.py"}
+#: Under ``pytest -n``, the units that take longest (measured, ``--durations``) start first, so
+#: that no long one is left for the end; the others follow in their usual order.
+LONGEST_FIRST = (
+    "hardware",
+    "test_sweep.py",
+    "test_resume.py",
+    "test_session.py",
+    "test_interrupt.py",
+    "test_probe_controller.py",
+    "test_benchmarks.py",
+)
+
+
+def _unit(nodeid: str) -> str:
+    """The ``pytest -n`` work unit of a test: its module's file name, or ``hardware``."""
+    name = nodeid.split("::", 1)[0].rsplit("/", 1)[-1]
+    return "hardware" if name in HARDWARE else name
+
+
 def pytest_collection_modifyitems(config, items) -> None:
-    if importlib.util.find_spec("rtde_control") is not None:
-        return
-    skip = pytest.mark.skip(reason="ur_rtde is not installed (no wheel for this Python)")
-    for item in items:
-        if item.path.name in NEEDS_UR_RTDE:
-            item.add_marker(skip)
+    if importlib.util.find_spec("rtde_control") is None:
+        skip = pytest.mark.skip(reason="ur_rtde is not installed (no wheel for this Python)")
+        for item in items:
+            if item.path.name in NEEDS_UR_RTDE:
+                item.add_marker(skip)
+    if hasattr(config, "workerinput"):  # a pytest-xdist worker: the longest units first
+        rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+        items.sort(key=lambda item: rank.get(_unit(item.nodeid), len(rank)))
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config, log):
+    """``pytest -n``: one work unit a test module (its module-scoped fixtures run once), the
+    hardware modules one unit, handed out in collection order."""
+    from xdist.scheduler import LoadScopeScheduling
+
+    class ModuleScheduling(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            return _unit(nodeid)
+
+    config.option.loadscopereorder = False
+    return ModuleScheduling(config, log)
 
 
 def block_sdf(size: tuple[float, float, float], modulus: float, name: str = "block") -> str:
