@@ -291,8 +291,10 @@ def test_thousands_of_points_are_fast() -> None:
     keep = rng.choice(len(cloud), 5000, replace=False)
     cloud, normals = cloud[keep], normals[keep]
     choose_directions(cloud[:10], cloud, normals)
-    t0 = time.perf_counter()
+    # CPU time of this process (all its threads), not wall time: what other processes on a
+    # loaded machine take from it does not count, the work itself does.
+    t0 = time.process_time()
     got = choose_directions(cloud, cloud, normals)
-    elapsed = time.perf_counter() - t0
+    cpu = time.process_time() - t0
     assert len(got) == 5000 and got.count("z-") > 1000
-    assert elapsed < 2.0, f"choose_directions took {elapsed:.2f} s for 5,000 points"
+    assert cpu < 2.0, f"choose_directions took {cpu:.2f} CPU s for 5,000 points"
