@@ -111,8 +111,11 @@ def test_one_worker_run_has_one_file_per_job(one_worker):
     assert "| 0 | 4, 4 |" in (one_worker / "BENCHMARKS.md").read_text()
 
 
-def test_two_ray_workers_write_the_same_files(one_worker, tmp_path, cache):
+def test_two_ray_workers_write_the_same_files(one_worker, tmp_path, cache, monkeypatch):
     pytest.importorskip("ray")
+    # Ray starts its workers at niceness +15 by default: beside any busy process they would get
+    # ~3 % of a CPU and this test would take the better part of an hour; run them as this one.
+    monkeypatch.setenv("RAY_worker_niceness", "0")
     argv = tiny_argv(tmp_path, cache, *SESSIONS, "--workers", "2", "--backend", "ray")
     assert run.main(argv) == 0
     assert result_files(tmp_path) == result_files(one_worker)
