@@ -116,6 +116,26 @@ def test_hybrid_alternates_space_filling_and_following_up_what_reads_harder():
         np.testing.assert_allclose(score(high, probes), straddle if turn else s)
 
 
+def test_hybrid_spreads_phase_one_over_the_exploration_space():
+    """hybrid picks phase 1 by GP2's posterior: its first target is E1's point nearest the
+    centroid (no hardness known yet), and its phase-1 targets are not packed next to each
+    other (median nearest-neighbour distance at least two E1 grid steps; GP1's height std put
+    the catalogue phantom's ten in E1's corners, one step apart)."""
+    from scipy.spatial import cKDTree
+
+    steak = SyntheticSteak()
+    cloud = steak.sample(400, seed=11)
+    planner = TwoLayerGpPlanner(cloud, num1=8, num2=0, strategy="hybrid", seed=4, **OPTIONS)
+    e1 = planner.exploration_xy[planner.candidate_mask(1)]
+    targets = np.array([t.point[:2] for t in run_session(planner, steak, seed=4)])
+    assert len(targets) == 8
+    np.testing.assert_allclose(
+        targets[0], e1[np.linalg.norm(e1 - e1.mean(axis=0), axis=1).argmin()]
+    )
+    step = float(np.median(cKDTree(e1).query(e1, k=2)[0][:, 1]))
+    assert float(np.median(cKDTree(targets).query(targets, k=2)[0][:, 1])) >= 2 * step
+
+
 def test_gp2_length_scale_floor_follows_the_probe_spacing():
     """The lower bound is twice the cloud's spacing, raised to PROBE_SPACING_FRACTION of the
     probes' median nearest-neighbour distance; the upper bound is twice the extent."""

@@ -34,6 +34,9 @@ Decisions beyond the paper (each documented where it is implemented):
 - With ``num1 = 0`` (or no usable phase-1 probe) GP2 starts without data; its
   acquisition is flat, and the first phase-2 target is ``grid``'s (the candidate nearest
   the candidates' centroid, then the farthest from all probes) until a hardness is known.
+- The default ``hybrid`` picks phase 1's targets (still ``z-`` probes of E1 that train GP1)
+  by GP2's posterior at the cloud's top point nearest each E1 point, not by GP1's height
+  std (:mod:`hardprobe.planning.strategies`); ``paper`` keeps Algorithm 1's GP1 std.
 - Exact duplicate rows of the cloud are kept in the map, but only their first occurrence
   is a candidate or a GP1 training row.
 
@@ -68,6 +71,7 @@ from hardprobe.planning.layers import HardnessLayer, HeightLayer
 from hardprobe.planning.scaling import InputScaler
 from hardprobe.planning.strategies import (
     DEFAULT_STRATEGY,
+    HARDNESS_PHASE1,
     PHASE2_RULES,
     STRATEGIES,
     Posterior,
@@ -338,6 +342,8 @@ class TwoLayerGpPlanner:
         self._refined = RefinedCloud(self._cloud)
         probeable = np.flatnonzero(self._ok2)
         self._integration = probeable[:: max(1, probeable.size // INTEGRATION_POINTS)]
+        top_rows = np.flatnonzero(self._top)
+        self._e1_rows = top_rows[cKDTree(self._cloud[top_rows, :2]).query(self._e1)[1]]
         self._probed1 = np.zeros(self._e1.shape[0], dtype=bool)
         self._probed2 = np.zeros(n, dtype=bool)
         self._measurements: list[Measurement] = []
@@ -422,24 +428,22 @@ class TwoLayerGpPlanner:
         posterior = None
         if phase == 1:
             z, std, latent = self._gp1.candidate_mean_std()
+            height_std = std
             positions = np.column_stack([self._e1, z])
             directions = np.full(self._e1.shape[0], "z-", dtype=object)
+            if self.strategy in HARDNESS_PHASE1:
+                std, posterior = None, None
+                if self._gp2.n_train:
+                    rows = self._e1_rows
+                    mean2, std2, _ = self._gp2.candidate_mean_std()
+                    std = std2[rows]
+                    posterior = self._posterior(mean2[rows], std, rows)
         else:
-            std = latent = None
+            std = latent = height_std = None
             if self._gp2.n_train:
                 mean, std, latent = self._gp2.candidate_mean_std()
                 if self.strategy in PHASE2_RULES:
-                    low, high = self._gp2.probed_range()
-                    posterior = Posterior(
-                        mean,
-                        std,
-                        0.5 * (low + high),
-                        self._gp2.covariance,
-                        self._integration,
-                        base=self._gp2.probed_median(),
-                        high=high,
-                        probes=len(self._measurements),
-                    )
+                    posterior = self._posterior(mean, std, None)
             positions = np.array(self._refined.points)
             directions = self._dirs2
         if latent is not None and self._stopped(phase, latent, eligible):
@@ -462,9 +466,28 @@ class TwoLayerGpPlanner:
             point=positions[j],
             direction=str(directions[j]),
             cloud_index=None if phase == 1 else j,
-            surface_std=self._surface_std(phase, j, positions[j], str(directions[j]), std),
+            surface_std=self._surface_std(phase, j, positions[j], str(directions[j]), height_std),
         )
         return target, j
+
+    def _posterior(self, mean: np.ndarray, std: np.ndarray, rows: np.ndarray | None) -> Posterior:
+        """GP2's posterior at the candidates (the cloud, or the cloud ``rows`` nearest E1)."""
+        low, high = self._gp2.probed_range()
+
+        def covariance(r: np.ndarray) -> np.ndarray:
+            cov = self._gp2.covariance(r)
+            return cov if rows is None else cov[:, rows]
+
+        return Posterior(
+            mean,
+            std,
+            0.5 * (low + high),
+            covariance,
+            self._integration,
+            base=self._gp2.probed_median(),
+            high=high,
+            probes=len(self._measurements),
+        )
 
     def _surface_std(self, phase: int, j: int, point, direction: str, std) -> float | None:
         """Std (m) of a target's expected surface along its direction: GP1's predictive std

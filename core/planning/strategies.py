@@ -18,16 +18,21 @@
   the most latent variance of ln k summed over a fixed subset of the cloud,
   sum_i cov(i, j)^2 / var(j) (its predictive variance, noise included).
 
-- ``hybrid`` (the default): in phase 2, the paper's std of ln k (space filling) until the
-  hardest probe reads ``HYBRID_CONTRAST`` (a factor 1.5) above the median probe (the base
-  material), then on every ``HYBRID_EVERY``-th probe the straddle rule with the level
-  halfway between the base material and the hardest probe: half the probes keep filling
-  space, half follow up the boundary of what reads harder than the base, e.g. around a
-  probe that read much harder than its neighbours (a phantom's inclusion). Softer readings
-  (free edges, seams) do not move the level. Its turn counts the answered targets, so a
-  replay of the same results takes the same turns.
+- ``hybrid`` (the default): in both phases, on GP2's posterior of ln k (in phase 1 at the
+  cloud's top point nearest each E1 point; the first probe, before any hardness is known,
+  is ``grid``'s, nearest the centroid): the std of ln k (space filling, the paper's phase-2
+  rule) until the hardest probe reads ``HYBRID_CONTRAST``
+  (a factor 1.5) above the median probe (the base material), then on every
+  ``HYBRID_EVERY``-th probe the straddle rule with the level halfway between the base
+  material and the hardest probe: half the probes keep filling space, half follow up the
+  boundary of what reads harder than the base, e.g. around a probe that read much harder
+  than its neighbours (a phantom's inclusion). Softer readings (free edges, seams) do not
+  move the level. Its turn counts the answered targets, so a replay of the same results
+  takes the same turns. Phase 1's probes still train GP1 (they are ``z-`` probes of E1);
+  GP1's height std, which the camera cloud already makes nearly flat, put them in the four
+  corners of E1 (BENCHMARKS.md section 6).
 
-The phase-2 rules (``lognormal``, ``straddle``, ``ivr``, ``hybrid``) take ``paper``'s choice in
+The other phase-2 rules (``lognormal``, ``straddle``, ``ivr``) take ``paper``'s choice in
 phase 1, where the acquisition is GP1's height std.
 
 Ties (scores within a relative 1e-9 of the best) go to the lowest candidate index, so the
@@ -65,6 +70,10 @@ PHASE2_RULES: tuple[str, ...] = (
     "ivr",
     "hybrid",
 )
+
+#: Strategies that also pick phase 1's probes by GP2's posterior (at the cloud's top point
+#: nearest each E1 point), not by GP1's height std.
+HARDNESS_PHASE1: tuple[str, ...] = ("hybrid",)
 
 #: Width (in std) of the straddle rule's confidence interval (Gotovos et al. 2013).
 STRADDLE_BETA_SQRT = 1.96
