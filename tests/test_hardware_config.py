@@ -159,8 +159,8 @@ def test_the_cells_protocol_section_slows_the_shared_protocol_on_the_hardware_dr
     ran = cell_protocol(cell, shared)
     for name, value in overrides.items():
         assert getattr(ran, name) == value, name
-        # slower: a lower speed or acceleration, a longer slow zone
-        longer = name == "approach_min_mm"
+        # slower: a lower speed or acceleration, a longer slow zone or wait before the tare
+        longer = name in {"approach_min_mm", "tare_settle_s"}
         assert value >= getattr(shared, name) if longer else value <= getattr(shared, name)
     assert ran.press_depth_mm == 3.2  # what the cell does not set stays the session's
     assert cell_protocol(load_scenario(), shared) is shared
