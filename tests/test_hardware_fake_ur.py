@@ -20,8 +20,10 @@ rtde_receive = pytest.importorskip("rtde_receive", reason="ur_rtde is not instal
 Q0 = [0.0, -1.9, 1.9, -1.571, -1.571, 0.0]
 
 
-def _wait_until(condition, timeout: float = 0.3) -> None:
-    """Waits (bounded) for a receive interface's cached state, which lags a few packets."""
+def _wait_until(condition, timeout: float = 5.0) -> None:
+    """Waits (bounded) for a receive interface's cached state, which lags a few packets, and
+    on a busy machine its reader thread more (0.3 s was too short with the suite's two workers
+    and two busy loops on 2 cores); returns as soon as ``condition`` holds."""
     deadline = time.monotonic() + timeout
     while not condition() and time.monotonic() < deadline:
         time.sleep(0.005)
@@ -76,7 +78,7 @@ def test_control_interface_uploads_its_script_and_moves_at_the_commanded_speed(
     r, c = clients
     started = fake.named("program_started")
     assert started and started[0]["name"] == "rtde_control" and started[0]["reg_offset"] == 0
-    _wait_until(c.isProgramRunning, 1.0)
+    _wait_until(c.isProgramRunning)
     assert c.isProgramRunning()
     target = list(Q0)
     target[0] += 0.2
