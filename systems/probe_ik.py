@@ -235,7 +235,8 @@ class ProbeIk:
         return np.array(rows).reshape(-1, 6)
 
     def ball_pose_closed_form(self, q) -> np.ndarray:
-        """X_WB (4x4) at q by the closed-form chain (numpy only; matches :meth:`ball_pose`)."""
+        """X_WB (4x4) at q (6, rad) by the closed-form chain, (N, 4, 4) for q of shape (N, 6)
+        (numpy only; matches :meth:`ball_pose`)."""
         return self._T_W_base @ ur_kinematics.forward(q) @ self._T_tool0_B
 
     @staticmethod
