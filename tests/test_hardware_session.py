@@ -203,8 +203,10 @@ def _inject_on_approach(fake, log, completed: int, kind: str | None, stop: threa
 # (fake fault, fault names accepted in the log, probes completed before it, what the halt is
 # timed from, the bound (s)). A dead link stops the servoJ targets, so the fake arm stops at
 # the last one; a silent peer is seen as stale data after stale_timeout (added to its bound).
+# A dropped link can also crash ur_rtde's reconnect thread in the cell process (docs/design.md
+# §7): the parent then names it cell_process_died and halts the arm itself.
 FAULTS = {
-    "link_drop": ("drop_link", {"link_lost"}, 1, "injection", 0.1),
+    "link_drop": ("drop_link", {"link_lost", "cell_process_died"}, 1, "injection", 0.1),
     "silent_peer": ("silent", {"stale_data", "link_lost"}, 1, "injection", 0.1),
     "protective_stop": ("protective_stop", {"protective_stop"}, 1, "injection", 0.1),
     "stale_data": ("stale", {"stale_data"}, 1, "detection", 0.1),
