@@ -7,11 +7,14 @@ motion, and the kinematic arm moves at the commanded speeds.
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
 import pytest
 from fakes.harness import FakeController, time_limit
+
+from hardprobe.hardware.ur_driver import probe_controller
 
 # ur_rtde has no wheel for Python 3.13, where pyproject.toml leaves it out.
 rtde_control = pytest.importorskip("rtde_control", reason="ur_rtde is not installed")
@@ -65,6 +68,27 @@ def test_receive_interface_reads_the_fake_joints_and_a_running_clock(fake, stall
             del r  # the destructor disconnects
     outputs = fake.named("rtde_outputs")[0]["names"]
     assert "actual_q" in outputs and "safety_status_bits" in outputs  # ur_rtde's default recipe
+
+
+def _threads(pid: int) -> int:
+    return len(os.listdir(f"/proc/{pid}/task"))
+
+
+def test_the_fake_keeps_no_thread_of_a_closed_connection(fake):
+    """Each RTDE connection's 500 Hz stream ends with it, also one that never started streaming
+    (the driver's port check, once a session): one left behind per session made a long-lived
+    fake spin ~40 threads (85 % of a core, under SCHED_FIFO) after 40 sessions."""
+    with time_limit(60):
+        before = _threads(fake.proc.pid)
+        for _ in range(3):
+            probe_controller(fake.host, timeout=5.0)
+            r = rtde_receive.RTDEReceiveInterface(fake.host, 500.0)
+            r.disconnect()
+            del r
+        deadline = time.monotonic() + 5.0
+        while _threads(fake.proc.pid) > before and time.monotonic() < deadline:
+            time.sleep(0.05)
+    assert _threads(fake.proc.pid) <= before
 
 
 def test_an_unknown_output_name_is_answered_not_found_as_ur_rtde_expects(fake):

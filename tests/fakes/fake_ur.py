@@ -625,6 +625,7 @@ class Server:
     def _rtde(self, conn: socket.socket) -> None:
         send_lock = threading.Lock()
         out = {"names": None, "types": None, "struct": None, "period": 0.002, "started": False}
+        closed = threading.Event()
         inputs: dict[int, tuple[list[str], list[str], struct.Struct]] = {}
 
         def send(pkg: bytes) -> None:
@@ -632,8 +633,10 @@ class Server:
                 conn.sendall(pkg)
 
         def stream() -> None:
+            # Ends with the connection: a client that paused (P) before closing is never sent to
+            # again, so a send error alone would leave this loop running for the fake's life.
             next_t = time.monotonic()
-            while True:
+            while not closed.is_set():
                 next_t += out["period"]
                 time.sleep(max(0.0, next_t - time.monotonic()))
                 if not out["started"] or self.silent:
@@ -655,6 +658,12 @@ class Server:
                     return
 
         threading.Thread(target=stream, daemon=True).start()
+        try:
+            self._serve_rtde(conn, out, inputs, send)
+        finally:
+            closed.set()
+
+    def _serve_rtde(self, conn, out: dict, inputs: dict, send) -> None:
         while True:
             size, kind = wire.HEADER.unpack(self._recv_exact(conn, 3))
             body = self._recv_exact(conn, size - 3)
