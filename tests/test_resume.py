@@ -24,9 +24,12 @@ from pathlib import Path
 
 import pytest
 
+from hardprobe.session_files import T0_NAME
 from hardprobe.station.resume import earlier_segments
 
 ARGV = ["simulate", "--num1", "2", "--num2", "3", "--seed", "0", "--no-progress"]
+#: The shortest session: its first probe is its last.
+ONE_PROBE = ["simulate", "--num1", "1", "--num2", "0", "--seed", "0", "--no-progress"]
 HARDPROBE = [sys.executable, "-m", "hardprobe.cli"]
 PATIENCE = 900.0
 #: Relative tolerance of a resumed probe's hardness against the uninterrupted one's.
@@ -152,6 +155,65 @@ def test_ten_sigkills_at_random_moments(case, tmp_path, uninterrupted):
 @pytest.mark.parametrize("case", range(5))
 def test_five_sigints_at_random_moments(case, tmp_path, uninterrupted):
     resumes_to_the_uninterrupted_session(tmp_path, uninterrupted, signal.SIGINT, 2000 + case)
+
+
+@pytest.fixture(scope="module")
+def one_probe(tmp_path_factory) -> list[dict]:
+    """The records of an uninterrupted one-probe session (ONE_PROBE)."""
+    out = tmp_path_factory.mktemp("one_probe") / "session"
+    done = subprocess.run(
+        [*HARDPROBE, *ONE_PROBE, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=PATIENCE,
+    )
+    assert done.returncode == 0, done.stderr
+    return _records(out)
+
+
+@pytest.mark.slow
+def test_a_session_killed_after_t0_before_its_first_probe_resumes_to_the_uninterrupted_one(
+    tmp_path, one_probe
+):
+    """SIGKILL the moment t0.npz exists (the probe takes seconds more): the resumed session
+    plans on the logged T0 from the same instants, so its probe is the uninterrupted one, and
+    summary.json counts the killed run."""
+    out = tmp_path / "session"
+    process = subprocess.Popen(
+        [*HARDPROBE, *ONE_PROBE, "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        limit = time.monotonic() + PATIENCE
+        while not (out / T0_NAME).exists():
+            assert process.poll() is None, process.communicate()[1]
+            assert time.monotonic() < limit, f"no {T0_NAME} within {PATIENCE:.0f} s"
+            time.sleep(0.005)
+        os.kill(process.pid, signal.SIGKILL)
+        _, first_err = process.communicate(timeout=PATIENCE)
+    finally:
+        process.kill()
+        process.wait(timeout=60)
+    assert _records(out) == [], "the first probe was logged before the kill"
+    resumed = subprocess.run(
+        [*HARDPROBE, "simulate", "--resume", str(out), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=PATIENCE,
+    )
+    run = {
+        "first_err": first_err,
+        "before": [],
+        "resumed": resumed,
+        "after": _records(out),
+        "summary": json.loads((out / "summary.json").read_text()),
+    }
+    check_same_session(run, one_probe)
+    killed, last = run["summary"]["segments"]
+    assert (killed["ended"], killed["probes_done"], killed["wall_time_s"]) == ("killed", 0, None)
+    assert last["start_s"] == killed["end_s"]
 
 
 # --- the session's runs in summary.json ----------------------------------------------------------
