@@ -88,7 +88,10 @@ def replay(
         planner.GetMyContextFromRoot(context), [record_to_result(r) for r in records]
     )
     if t0 is not None:
-        session.camera.set_cloud(session.camera.GetMyMutableContextFromRoot(context), t0)
+        # From time 0 the camera's capture takes the logged T0 at its usual step, so the planner
+        # chooses its first target on the uninterrupted run's step, not one period early.
+        camera_context = session.camera.GetMyMutableContextFromRoot(context)
+        session.camera.set_cloud(camera_context, t0, captured=start > 0.0)
     if start > 0.0 and rate_hz is not None:
         # StylusForceSensor's discrete state is [reading, sample index]; samples fall at k/rate.
         sensor = session.station.GetSubsystemByName("stylus.force_sensor")

@@ -26,8 +26,10 @@ class _Captured:
     Drake's two clones per periodic update are free (a deep copy of T0 took ~60 us, x200 per
     robot second; issue 13)."""
 
-    def __init__(self, cloud=None) -> None:
+    def __init__(self, cloud=None, logged=None) -> None:
         self.cloud = cloud
+        #: The cloud the capture takes instead of the camera's frame (a logged T0), or None.
+        self.logged = logged
 
     def __deepcopy__(self, memo) -> _Captured:
         return self
@@ -54,20 +56,27 @@ class ObjectCloudCamera(LeafSystem):
             "object_cloud", lambda: AbstractValue.Make(None), self._output
         )
 
-    def set_cloud(self, context, cloud) -> None:
-        """Starts ``context`` with T0 already captured (a resumed session's logged cloud): the
-        camera's frame is then never read."""
-        context.get_mutable_abstract_state(self._state).set_value(_Captured(cloud))
+    def set_cloud(self, context, cloud, captured: bool = True) -> None:
+        """Gives ``context`` a resumed session's logged T0 ``cloud``; the camera's frame is then
+        never read. ``captured``: T0 is there from the start (a run restarted after a probe);
+        else the capture takes it when it would have read the frame, so a system reading T0
+        sees it on the step it did in the uninterrupted run (a run restarted from time 0)."""
+        value = _Captured(cloud) if captured else _Captured(logged=cloud)
+        context.get_mutable_abstract_state(self._state).set_value(value)
 
     def _capture(self, context, state) -> None:
-        if context.get_abstract_state(self._state).get_value().cloud is not None:
+        captured = context.get_abstract_state(self._state).get_value()
+        if captured.cloud is not None:
             return
         if context.get_time() < self._capture_time:
             return
-        points = np.asarray(self._cloud_in.Eval(context).xyzs()).T
-        # Pixels with no return are +-inf in a Drake cloud: normal for a camera, not bad input.
-        points = points[np.all(np.isfinite(points), axis=1)]
-        cloud = segment_object(points, self._config)
+        if captured.logged is not None:
+            cloud = captured.logged
+        else:
+            points = np.asarray(self._cloud_in.Eval(context).xyzs()).T
+            # Pixels with no return are +-inf in a Drake cloud: normal for a camera, not bad input.
+            points = points[np.all(np.isfinite(points), axis=1)]
+            cloud = segment_object(points, self._config)
         state.get_mutable_abstract_state(self._state).set_value(_Captured(cloud))
 
     def _output(self, context, output) -> None:
