@@ -143,7 +143,8 @@ def earlier_segments(out_dir: Path, records: list[dict]) -> list[dict]:
     to the end of its last logged probe, its wall time unknown (None). A run starts where the
     one before it ended (a resumed simulation goes on from there: :func:`restart_point`) or at 0
     (the real cell); killed simulation runs in a row are one entry. A summary that does not
-    match the log is not used.
+    match the log is not used. When neither shows a run, the one before was killed before its
+    first probe: one killed run of no robot time.
     """
     segments: list[dict] = []
     try:
@@ -165,6 +166,8 @@ def earlier_segments(out_dir: Path, records: list[dict]) -> list[dict]:
             runs.append((end if start >= end else 0.0, []))
         runs[-1][1].append(r)
         end = r["t_end"] if r["t_end"] is not None else end
+    if not segments and not runs:
+        runs.append((0.0, []))
     for start, run in runs:
         done += len(run)
         ends = [r["t_end"] for r in run if r["t_end"] is not None]

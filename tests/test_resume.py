@@ -245,4 +245,11 @@ def test_a_summary_that_does_not_match_the_log_is_not_used(tmp_path):
     (tmp_path / "summary.json").write_text('{"segments": [{"probes_done": 9}]}')
     assert [s["probes_done"] for s in earlier_segments(tmp_path, [_record(0, 0, 5)])] == [1]
     (tmp_path / "summary.json").write_text("garbage")
-    assert earlier_segments(tmp_path, []) == []
+    (killed,) = earlier_segments(tmp_path, [])
+    assert (killed["start_s"], killed["end_s"], killed["ended"]) == (0.0, 0.0, "killed")
+
+
+def test_a_run_killed_before_its_first_probe_is_one_killed_run(tmp_path):
+    (killed,) = earlier_segments(tmp_path, [])
+    assert (killed["robot_time_s"], killed["probes_done"], killed["ended"]) == (0.0, 0, "killed")
+    assert killed["wall_time_s"] is None
