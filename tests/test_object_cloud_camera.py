@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from hardprobe.catalogue import CATALOGUE
@@ -27,6 +28,21 @@ def capture(name: str, noise: bool, voxel_size: float | None = 0.002):
 def test_the_camera_system_has_no_cloud_before_its_capture():
     camera = ObjectCloudCamera(SegmentationConfig())
     assert camera.get_output_port().Eval(camera.CreateDefaultContext()) is None
+
+
+@pytest.mark.parametrize("captured", [True, False])
+def test_a_logged_cloud_is_there_from_the_start_or_taken_by_the_capture(captured):
+    """A resumed session's T0: there at time 0 (captured) or from the capture's step at time 0
+    on; the frame is never read (the input port is not even connected)."""
+    camera = ObjectCloudCamera(SegmentationConfig())
+    simulator = Simulator(camera)
+    context = simulator.get_mutable_context()
+    logged = object()
+    camera.set_cloud(context, logged, captured=captured)
+    simulator.Initialize()
+    assert camera.get_output_port().Eval(context) is (logged if captured else None)
+    simulator.AdvanceTo(0.005)
+    assert camera.get_output_port().Eval(context) is logged
 
 
 def true_aabb(name: str):
