@@ -8,8 +8,8 @@ under the same index) and reads the rest, which :func:`replay` puts into the pla
 state, so they are not probed again and the totals stay the same; a folder killed before its
 first probe has no log yet and starts over from time 0 (on the logged T0, if any). A resumed
 simulation also starts from the logged T0 and the arm's last joints (:func:`restart_point`), so
-it probes the targets an uninterrupted one would. :func:`earlier_segments` gives the robot and wall time of the runs before this one,
-for ``summary.json``.
+it probes the targets an uninterrupted one would. :func:`earlier_segments` gives the robot and
+wall time of the runs before this one, for ``summary.json``.
 """
 
 from __future__ import annotations
