@@ -6,10 +6,10 @@ new run refuses a folder that already holds a session. Opening it to resume drop
 line, moves the fault records at its end to ``faults.jsonl`` (their targets are probed again
 under the same index) and reads the rest, which :func:`replay` puts into the planner's initial
 state, so they are not probed again and the totals stay the same; a folder killed before its
-first probe has no log yet and starts over. A resumed simulation also starts from the logged
-T0 and the arm's last joints (:func:`restart_point`), so it probes the targets an uninterrupted
-one would. :func:`earlier_segments` gives the robot and wall time of the runs before this one,
-for ``summary.json``.
+first probe has no log yet and starts over from time 0 (on the logged T0, if any). A resumed
+simulation also starts from the logged T0 and the arm's last joints (:func:`restart_point`), so
+it probes the targets an uninterrupted one would. :func:`earlier_segments` gives the robot and
+wall time of the runs before this one, for ``summary.json``.
 """
 
 from __future__ import annotations
@@ -88,7 +88,10 @@ def replay(
         planner.GetMyContextFromRoot(context), [record_to_result(r) for r in records]
     )
     if t0 is not None:
-        session.camera.set_cloud(session.camera.GetMyMutableContextFromRoot(context), t0)
+        # From time 0 the camera's capture takes the logged T0 at its usual step, so the planner
+        # chooses its first target on the uninterrupted run's step, not one period early.
+        camera_context = session.camera.GetMyMutableContextFromRoot(context)
+        session.camera.set_cloud(camera_context, t0, captured=start > 0.0)
     if start > 0.0 and rate_hz is not None:
         # StylusForceSensor's discrete state is [reading, sample index]; samples fall at k/rate.
         sensor = session.station.GetSubsystemByName("stylus.force_sensor")
@@ -140,7 +143,8 @@ def earlier_segments(out_dir: Path, records: list[dict]) -> list[dict]:
     to the end of its last logged probe, its wall time unknown (None). A run starts where the
     one before it ended (a resumed simulation goes on from there: :func:`restart_point`) or at 0
     (the real cell); killed simulation runs in a row are one entry. A summary that does not
-    match the log is not used.
+    match the log is not used. When neither shows a run, the one before was killed before its
+    first probe: one killed run of no robot time.
     """
     segments: list[dict] = []
     try:
@@ -162,6 +166,8 @@ def earlier_segments(out_dir: Path, records: list[dict]) -> list[dict]:
             runs.append((end if start >= end else 0.0, []))
         runs[-1][1].append(r)
         end = r["t_end"] if r["t_end"] is not None else end
+    if not segments and not runs:
+        runs.append((0.0, []))
     for start, run in runs:
         done += len(run)
         ends = [r["t_end"] for r in run if r["t_end"] is not None]
