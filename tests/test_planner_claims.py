@@ -116,6 +116,31 @@ def test_hybrid_alternates_space_filling_and_following_up_what_reads_harder():
         np.testing.assert_allclose(score(high, probes), straddle if turn else s)
 
 
+def test_hybrid_ivr_fills_space_by_ivr_and_follows_up_like_hybrid():
+    """hybrid_ivr: the ivr score where hybrid takes the std (before two materials are seen, and
+    on the turns between the straddle turns), hybrid's straddle score on its turns."""
+    from hardprobe.planning.strategies import HYBRID_CONTRAST, HYBRID_EVERY, Posterior, phase2_score
+
+    mu = np.log(np.array([0.05, 0.05, 0.5, 0.16]))
+    s = np.array([0.1, 0.5, 0.5, 0.3])
+    cov = np.array([[0.01, 0.0, 0.0, 0.02], [0.0, 0.2, 0.01, 0.0]])
+    ivr = (cov**2).sum(axis=0) / s**2
+    base = float(np.log(0.05))
+
+    def score(strategy, high, probes):
+        posterior = Posterior(
+            mu, s, -10.0, lambda rows: cov[rows], np.array([0, 1]), base, high, probes
+        )
+        return phase2_score(strategy, posterior)
+
+    for probes in range(2 * HYBRID_EVERY):
+        np.testing.assert_allclose(score("hybrid_ivr", base + 0.9 * HYBRID_CONTRAST, probes), ivr)
+        turn = probes % HYBRID_EVERY == HYBRID_EVERY - 1
+        got = score("hybrid_ivr", base + 2.0, probes)
+        np.testing.assert_allclose(got, score("hybrid", base + 2.0, probes) if turn else ivr)
+    assert not np.allclose(ivr, s)
+
+
 def test_hybrid_spreads_phase_one_over_the_exploration_space():
     """hybrid picks phase 1 by GP2's posterior: its first target is E1's point nearest the
     centroid (no hardness known yet), and its phase-1 targets are not packed next to each

@@ -10,10 +10,11 @@ RTOL = 1e-6
 OPTIONS = dict(max_kernel_points=200, direction_options={"facet_tolerance": 0.006})
 
 
-@pytest.fixture(scope="module", params=["paper", "straddle", "hybrid"])
+@pytest.fixture(scope="module", params=["paper", "straddle", "hybrid", "hybrid_ivr"])
 def sessions(request):
     """One catalogue-like steak (12 x 8 x 3 cm, noisy), planned with both engines: with the
-    paper's rule, the straddle rule (which also reads GP2's held mean) and the default hybrid."""
+    paper's rule, the straddle rule (which also reads GP2's held mean), the default hybrid and
+    hybrid_ivr (which also reads GP2's posterior covariance)."""
     steak = SyntheticSteak()
     cloud = steak.sample(400, seed=11)
     planners, targets = {}, {}

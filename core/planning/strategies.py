@@ -31,6 +31,12 @@
   takes the same turns. Phase 1's probes still train GP1 (they are ``z-`` probes of E1);
   GP1's height std, which the camera cloud already makes nearly flat, put them in the four
   corners of E1 (BENCHMARKS.md section 6).
+- ``hybrid_ivr``: ``hybrid`` with ``ivr`` instead of the std on the space-filling turns (both
+  phases). For finding hidden hard inclusions in a soft pad: on the palpation phantom
+  (5 seeds) its hard-region IoU is 0.59 against ``hybrid``'s 0.43, but it is worse on the raw
+  steak, tube and component (README, Benchmarks), so it is not the default. The std of ln k
+  is largest at the rim of the candidates, where a pad's inclusions are not; ``ivr`` places
+  the probes where they remove the most variance over the whole cloud.
 
 The other phase-2 rules (``lognormal``, ``straddle``, ``ivr``) take ``paper``'s choice in
 phase 1, where the acquisition is GP1's height std.
@@ -57,6 +63,7 @@ STRATEGIES: tuple[str, ...] = (
     "straddle",
     "ivr",
     "hybrid",
+    "hybrid_ivr",
 )
 
 #: The strategy of a planner (and of ``hardprobe simulate``) that is not told one: the best
@@ -69,11 +76,12 @@ PHASE2_RULES: tuple[str, ...] = (
     "straddle",
     "ivr",
     "hybrid",
+    "hybrid_ivr",
 )
 
 #: Strategies that also pick phase 1's probes by GP2's posterior (at the cloud's top point
 #: nearest each E1 point), not by GP1's height std.
-HARDNESS_PHASE1: tuple[str, ...] = ("hybrid",)
+HARDNESS_PHASE1: tuple[str, ...] = ("hybrid", "hybrid_ivr")
 
 #: Width (in std) of the straddle rule's confidence interval (Gotovos et al. 2013).
 STRADDLE_BETA_SQRT = 1.96
@@ -174,11 +182,11 @@ def phase2_score(strategy: str, posterior: Posterior) -> np.ndarray:
         return np.exp(mu + 0.5 * s**2) * np.sqrt(np.expm1(s**2))
     if strategy == "straddle":
         return STRADDLE_BETA_SQRT * s - np.abs(mu - posterior.level)
-    if strategy == "hybrid":
+    if strategy in ("hybrid", "hybrid_ivr"):
         turn = posterior.probes % HYBRID_EVERY == HYBRID_EVERY - 1
         if posterior.high - posterior.base >= HYBRID_CONTRAST and turn:
             return STRADDLE_BETA_SQRT * s - np.abs(mu - 0.5 * (posterior.base + posterior.high))
-        return s
+        return s if strategy == "hybrid" else phase2_score("ivr", posterior)
     if strategy == "ivr":
         cov = posterior.covariance(posterior.integration_rows)
         return np.einsum("ij,ij->j", cov, cov) / np.maximum(s**2, 1e-300)
