@@ -34,7 +34,8 @@
 - ``hybrid_ivr``: ``hybrid`` with ``ivr`` instead of the std on the space-filling turns (both
   phases). For finding hidden hard inclusions in a soft pad: on the palpation phantom
   (5 seeds) its hard-region IoU is 0.59 against ``hybrid``'s 0.43, but it is worse on the raw
-  steak, tube and component (README, Benchmarks), so it is not the default. The std of ln k
+  steak, tube and component, and its median step at 5,000 points was 5x ``hybrid``'s in
+  the same run (README, Benchmarks), so it is not the default. The std of ln k
   is largest at the rim of the candidates, where a pad's inclusions are not; ``ivr`` places
   the probes where they remove the most variance over the whole cloud.
 
