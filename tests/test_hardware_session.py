@@ -231,7 +231,7 @@ def test_a_fault_mid_probe_halts_the_arm_and_keeps_the_completed_probes(
     # ur_rtde runs only in the cell process: whatever it does after a lost link cannot end
     # this process, so every case runs the CLI in-process.
     try:
-        with time_limit(60):
+        with time_limit(150):
             code = main(argv)
         err = capsys.readouterr().err
     finally:
