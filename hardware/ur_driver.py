@@ -229,15 +229,20 @@ class UrDriver:
 
     # --- reading and checking ---------------------------------------------------------------
     def _read(self) -> RobotSample:
+        """One reading. Each ur_rtde getter reads the newest packet, so a packet can land
+        between two of them: the runtime state is read before the safety bits, so that a stop
+        which paused the program (a protective or emergency stop does both in one packet) is
+        never seen as the program alone (it was named ``program_not_running`` under load)."""
         r = self._receive
         now = time.monotonic()
+        runtime_state = int(r.getRuntimeState())
         sample = RobotSample(
             host_time=now,
             timestamp=r.getTimestamp(),
             q=np.array(r.getActualQ(), float),
             qd=np.array(r.getActualQd(), float),
             safety_status_bits=int(r.getSafetyStatusBits()),
-            runtime_state=int(r.getRuntimeState()),
+            runtime_state=runtime_state,
         )
         if self._sample is None or sample.timestamp != self._sample.timestamp:
             self._last_ts_change = now

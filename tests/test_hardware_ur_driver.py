@@ -27,7 +27,12 @@ from fakes.harness import (
 
 from hardprobe.hardware.config import RobotConfig
 from hardprobe.hardware.faults import FaultError
-from hardprobe.hardware.ur_driver import UrDriver, probe_controller
+from hardprobe.hardware.ur_driver import (
+    RUNTIME_PLAYING,
+    SAFETY_BIT_PROTECTIVE,
+    UrDriver,
+    probe_controller,
+)
 
 Q0 = [0.0, -1.9, 1.9, -1.571, -1.571, 0.0]
 PERIOD = 0.008
@@ -144,6 +149,52 @@ def test_each_fault_halts_the_arm_within_100_ms_and_is_named(
     with pytest.raises(FaultError):
         driver.servo_j(Q0, PERIOD)
     assert fake.state()["unlock_requests"] == 0  # never unlocks a protective stop
+
+
+class _TornReceive:
+    """ur_rtde's receive interface whose newest packet becomes a protective stop (safety bit and
+    paused program together, as a UR and the fake send it) after ``calls`` getter calls."""
+
+    def __init__(self, calls: int) -> None:
+        self.calls = calls
+
+    def _packet(self) -> dict:
+        self.calls -= 1
+        if self.calls >= 0:
+            return {"bits": 0, "runtime": RUNTIME_PLAYING}
+        return {"bits": 1 << SAFETY_BIT_PROTECTIVE, "runtime": 3}
+
+    def getTimestamp(self):
+        self._packet()
+        return 1.0
+
+    def getActualQ(self):
+        self._packet()
+        return Q0
+
+    getActualQd = getActualQ
+
+    def getSafetyStatusBits(self):
+        return self._packet()["bits"]
+
+    def getRuntimeState(self):
+        return self._packet()["runtime"]
+
+    def isConnected(self):
+        return True
+
+
+@pytest.mark.parametrize("calls", range(6))
+def test_a_protective_stop_arriving_mid_read_is_never_named_program_not_running(calls):
+    """Whichever getter the stop's packet lands after, the reading shows no fault yet or the
+    protective stop (seen once under load as ``program_not_running``, a torn read)."""
+    driver = UrDriver(_robot("127.0.0.1", TIERS[0].values[0]))
+    driver._receive = driver._control = _TornReceive(calls)
+    driver._last_ts_change = time.monotonic()
+    try:
+        driver._check(driver._read())
+    except FaultError as fault:
+        assert fault.kind == "protective_stop", fault
 
 
 def test_a_requested_stop_halts_and_latches(fake, driver, stalls):
