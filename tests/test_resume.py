@@ -52,22 +52,29 @@ def uninterrupted(tmp_path_factory) -> list[dict]:
     return _records(out)
 
 
-def interrupt_and_resume(folder: Path, sig: int, after: int, delay: float) -> dict:
-    """Starts a session, sends ``sig`` ``delay`` s after it logged ``after`` probes (0: after it
-    wrote its session.yaml), resumes it; returns what happened."""
+def interrupt_and_resume(
+    folder: Path,
+    sig: int,
+    after: int,
+    delay: float,
+    argv: list[str] = ARGV,
+    written: str = "session.yaml",
+) -> dict:
+    """Starts the session ``argv``, sends ``sig`` ``delay`` s after it logged ``after`` probes
+    (0: after it wrote the file ``written``), resumes it; returns what happened."""
     out = folder / "session"
     process = subprocess.Popen(
-        [*HARDPROBE, *ARGV, "--out", str(out)],
+        [*HARDPROBE, *argv, "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     try:
         limit = time.monotonic() + PATIENCE
-        while not (out / "session.yaml").exists() or len(_records(out)) < after:
+        while not (out / written).exists() or len(_records(out)) < after:
             assert process.poll() is None, process.communicate()[1]
             assert time.monotonic() < limit, f"no {after} probes within {PATIENCE:.0f} s"
-            time.sleep(0.05)
+            time.sleep(0.005)
         deadline = time.monotonic() + delay
         while time.monotonic() < deadline and process.poll() is None:
             time.sleep(0.05)
@@ -178,38 +185,8 @@ def test_a_session_killed_after_t0_before_its_first_probe_resumes_to_the_uninter
     """SIGKILL the moment t0.npz exists (the probe takes seconds more): the resumed session
     plans on the logged T0 from the same instants, so its probe is the uninterrupted one, and
     summary.json counts the killed run."""
-    out = tmp_path / "session"
-    process = subprocess.Popen(
-        [*HARDPROBE, *ONE_PROBE, "--out", str(out)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        limit = time.monotonic() + PATIENCE
-        while not (out / T0_NAME).exists():
-            assert process.poll() is None, process.communicate()[1]
-            assert time.monotonic() < limit, f"no {T0_NAME} within {PATIENCE:.0f} s"
-            time.sleep(0.005)
-        os.kill(process.pid, signal.SIGKILL)
-        _, first_err = process.communicate(timeout=PATIENCE)
-    finally:
-        process.kill()
-        process.wait(timeout=60)
-    assert _records(out) == [], "the first probe was logged before the kill"
-    resumed = subprocess.run(
-        [*HARDPROBE, "simulate", "--resume", str(out), "--no-progress"],
-        capture_output=True,
-        text=True,
-        timeout=PATIENCE,
-    )
-    run = {
-        "first_err": first_err,
-        "before": [],
-        "resumed": resumed,
-        "after": _records(out),
-        "summary": json.loads((out / "summary.json").read_text()),
-    }
+    run = interrupt_and_resume(tmp_path, signal.SIGKILL, 0, 0.0, ONE_PROBE, T0_NAME)
+    assert run["before"] == [], "the first probe was logged before the kill"
     check_same_session(run, one_probe)
     killed, last = run["summary"]["segments"]
     assert (killed["ended"], killed["probes_done"], killed["wall_time_s"]) == ("killed", 0, None)
