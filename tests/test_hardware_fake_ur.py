@@ -32,6 +32,15 @@ def _wait_until(condition, timeout: float = 5.0) -> None:
         time.sleep(0.005)
 
 
+def _assert_reaches(read, target, atol: float) -> None:
+    """Waits (bounded) until ``read()`` is within ``atol`` of ``target`` in every element, then
+    asserts it. The wait and the assertion share one tolerance: with ``np.allclose``'s default
+    rtol (1e-5) the wait accepted the packet one 2 ms tick before a moveL's end (1.5e-6 m short)
+    and the stricter assertion then failed on it (a lagging reader under load, 1 run in 3)."""
+    _wait_until(lambda: np.allclose(read(), target, rtol=0.0, atol=atol))
+    np.testing.assert_allclose(read(), target, rtol=0.0, atol=atol)
+
+
 @pytest.fixture
 def fake():
     f = FakeController(q0=Q0)
@@ -110,8 +119,7 @@ def test_control_interface_uploads_its_script_and_moves_at_the_commanded_speed(
     with time_limit(10):
         assert c.moveJ(target, 0.5, 1.0)
     elapsed = time.monotonic() - t0
-    _wait_until(lambda: np.allclose(r.getActualQ(), target, atol=1e-9))
-    np.testing.assert_allclose(r.getActualQ(), target, atol=1e-9)
+    _assert_reaches(r.getActualQ, target, atol=1e-9)
     # 0.2 rad with a = 1 rad/s^2 never reaches 0.5 rad/s: triangle, t = 2 sqrt(d / a)
     late = stalls.worst(t0, t0 + elapsed, normal=True)
     assert 0.9 * 2 * np.sqrt(0.2) < elapsed < 1.1 * 2 * np.sqrt(0.2) + late
@@ -132,8 +140,7 @@ def test_tcp_payload_and_a_straight_movel(fake, clients, stalls):
         t0 = time.monotonic()
         assert c.moveL(list(target), 0.05, 1.0)
         elapsed = time.monotonic() - t0
-    _wait_until(lambda: np.allclose(r.getActualTCPPose(), target, atol=1e-6))
-    np.testing.assert_allclose(r.getActualTCPPose(), target, atol=1e-6)
+    _assert_reaches(r.getActualTCPPose, target, atol=1e-6)
     # 20 mm at 50 mm/s with 1 m/s^2 ramps: 0.4 s + 0.05 s
     late = stalls.worst(t0, t0 + elapsed, normal=True)
     assert 0.85 * 0.45 < elapsed < 1.15 * 0.45 + late

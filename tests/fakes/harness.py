@@ -149,6 +149,12 @@ class FakeController:
                 self._cond.wait(left)
 
     def named(self, event: str) -> list[dict]:
+        """Every event named ``event`` the fake emitted before this call. A live fake is asked
+        for its state first: it writes its events in the order it emits them, so once that
+        answer is read every earlier event is too (without it, an event of a moment ago could
+        still be in the pipe: a test found no ``program_started`` 2 times in 12)."""
+        if self.proc.poll() is None:
+            self.state()
         with self._cond:
             return [e for e in self.events if e["event"] == event]
 
