@@ -1,14 +1,14 @@
 """Ground truth: the hardness an ideal, noiseless probe of the protocol measures at a point.
 
 The probe protocol (docs/design.md §4) evaluated quasi-statically: a free stylus ball (R = 2.5 mm,
-rigid hydroelastic) is placed at poses along the probe line in a *continuous* plant
-(time_step = 0, so contact results follow from the positions at once, docs/design.md §5) that holds
-only the scenario's object. The force is the contact force on the ball read from the plant's
-contact results -- not the weld reaction, the load-cell model, the arm or the controller of
-the simulated cell -- so a bug in either path cannot hide in both. Contact is the first depth
-where the force exceeds the threshold (bisected to ``tolerance``); the samples are the forces
-at that depth plus each press step; the slope fit and the penetration-at-contact estimate
-(``extra["penetration_mm"]``) are the probe controller's
+rigid hydroelastic, the simulated cell's mesh) is placed at poses along the probe line in a
+*continuous* plant (time_step = 0, so contact results follow from the positions at once,
+docs/design.md §5) that holds only the scenario's object. The force is the contact force on the
+ball read from the plant's contact results -- not the weld reaction, the load-cell model, the
+arm or the controller of the simulated cell -- so a bug in either path cannot hide in both.
+Contact is the first depth where the force exceeds the threshold (bisected to ``tolerance``);
+the samples are the forces at that depth plus each press step; the slope fit and the
+penetration-at-contact estimate (``extra["penetration_mm"]``) are the probe controller's
 (:func:`hardprobe.probing.hardness.curve_hardness`).
 Used by tests and benchmarks.
 """
@@ -18,13 +18,14 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-from pydrake.geometry import AddRigidHydroelasticProperties, ProximityProperties, Sphere
+from pydrake.geometry import AddRigidHydroelasticProperties, ProximityProperties
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from hardprobe.frames import BALL_RADIUS, direction_vector
+from hardprobe.models.ball_mesh import ball_shape
 from hardprobe.models.objects import add_object
 from hardprobe.probing.hardness import curve_hardness
 from hardprobe.probing.protocol import ProbeProtocol
@@ -70,7 +71,7 @@ class IdealProbe:
         AddRigidHydroelasticProperties(hint, props)
         props.AddProperty("material", "coulomb_friction", CoulombFriction(0.3, 0.3))
         self._ball_geometry = plant.RegisterCollisionGeometry(
-            self._ball, RigidTransform(), Sphere(BALL_RADIUS), "ball", props
+            self._ball, RigidTransform(), ball_shape(BALL_RADIUS, hint), "ball", props
         )
         plant.Finalize()
         self._plant = plant

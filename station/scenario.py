@@ -130,14 +130,16 @@ def default_camera_config() -> CameraConfig:
 
 
 def default_plant_config() -> MultibodyPlantConfig:
-    """The simulated cell's plant: a 4 ms discrete step with the lagged contact
-    approximation. Measured against the 1 ms step (``benchmarks/speed.py probes``, load-cell
-    noise off): hardness within 0.6 % per probe, 1.9x less CPU (3.6x with the render engine
-    removed after T0); ``sap`` read 6 % low and
-    ``similar`` was slower (issue 13). The arm's commands keep their own period
-    (``ArmConfig.command_period``), which the controller and the command interpolator share."""
+    """The simulated cell's plant: an 8 ms discrete step with the lagged contact
+    approximation. Against the 4 ms step with Drake's R/10 ball (``python -m benchmarks.speed``,
+    load-cell noise off), together with the R/5 ball of :mod:`hardprobe.models.ball_mesh`:
+    hardness within 0.4 % per probe for 2.4x less CPU (issue 13); the joint speed limit in front
+    of the arm's servo (:mod:`hardprobe.systems.joint_speed_limit`) keeps a far command from
+    slamming the arm through the object in one step. ``sap`` read 6 % low and ``similar`` was
+    slower (issue 13). The arm's commands keep their own period (``ArmConfig.command_period``),
+    which the controller and the command interpolator share."""
     return MultibodyPlantConfig(
-        time_step=0.004,
+        time_step=0.008,
         contact_model="hydroelastic_with_fallback",
         discrete_contact_approximation="lagged",
     )
@@ -155,9 +157,11 @@ class Scenario:
     camera: CameraConfig = dc.field(default_factory=default_camera_config)
     depth_noise: DepthNoiseConfig = dc.field(default_factory=DepthNoiseConfig)
     load_cell: LoadCellConfig = dc.field(default_factory=LoadCellConfig)
-    #: Mesh resolution of the stylus ball's rigid hydroelastic sphere (m): R/10. R/5 read the
-    #: force 4.5 % low at 1 mm and the slope 1.3 % low on a 1 MPa block (issue 13).
-    ball_resolution_hint: float = 0.00025
+    #: Mesh resolution of the stylus ball's rigid hydroelastic mesh (m): R/5, Drake's sphere
+    #: tessellation scaled to the sphere's volume (:mod:`hardprobe.models.ball_mesh`; every cap
+    #: from 1 to 3 mm within 0.3 % of the sphere's, where Drake's R/5 sphere is 4.5 % low at
+    #: 1 mm and its R/10 one 1.2 %).
+    ball_resolution_hint: float = 0.0005
     hardware: HardwareConfig = dc.field(default_factory=HardwareConfig)
 
     def __post_init__(self) -> None:

@@ -16,10 +16,8 @@ from pydrake.geometry import (
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
-    ProximityProperties,
     RenderEngineVtkParams,
     Role,
-    RoleAssign,
 )
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import PdControllerGains
@@ -33,10 +31,13 @@ from pydrake.systems.primitives import (
 )
 from pydrake.systems.sensors import RgbdSensor
 
+from hardprobe.frames import BALL_RADIUS
+from hardprobe.models.ball_mesh import ball_shape
 from hardprobe.models.cell import UR5E_JOINTS, add_cell
 from hardprobe.models.objects import add_object
 from hardprobe.station.depth_noise import DepthNoise
 from hardprobe.station.scenario import Scenario
+from hardprobe.systems.joint_speed_limit import make_joint_speed_limit
 from hardprobe.systems.stylus_force_sensor import StylusForceSensor
 
 #: The render engine's name in the default scenario (``camera.renderer_name``).
@@ -57,19 +58,26 @@ def make_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diag
     plant.set_name("plant")
     arm = add_cell(plant, scenario.cell_layout())
     add_object(plant, scene_graph, scenario.object)
-    _set_ball_resolution(plant, scene_graph, scenario.ball_resolution_hint)
+    _set_ball_mesh(plant, scene_graph, scenario.ball_resolution_hint)
     set_arm_servo(plant, arm, scenario)
     plant.Finalize()
-    plant.SetDefaultPositions(arm, np.asarray(scenario.arm.initial_q, dtype=float))
+    q0 = np.asarray(scenario.arm.initial_q, dtype=float)
+    plant.SetDefaultPositions(arm, q0)
 
-    # Position servo: commanded q -> desired state (q, finite-difference v) for the joint PD,
-    # and gravity compensation as feed-forward torque.
+    # Position servo: commanded q -> each joint's target at most at its speed limit (as the
+    # real cell's driver and the UR5e) -> desired state (q, finite-difference v) for the joint
+    # PD, and gravity compensation as feed-forward torque.
+    speed_limit = builder.AddNamedSystem(
+        "ur5e.joint_speed_limit",
+        make_joint_speed_limit(q0, _joint_speed_limits(plant, arm), scenario.arm.command_period),
+    )
     interpolator = builder.AddNamedSystem(
         "ur5e.command_interpolator",
         StateInterpolatorWithDiscreteDerivative(
             6, scenario.arm.command_period, suppress_initial_transient=True
         ),
     )
+    builder.Connect(speed_limit.get_output_port(), interpolator.get_input_port())
     builder.Connect(interpolator.get_output_port(), plant.get_desired_state_input_port(arm))
     gravity = builder.AddNamedSystem(
         "ur5e.gravity_compensation",
@@ -77,7 +85,7 @@ def make_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diag
     )
     builder.Connect(plant.get_state_output_port(arm), gravity.get_input_port_estimated_state())
     builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(arm))
-    builder.ExportInput(interpolator.get_input_port(), "ur5e.position")
+    builder.ExportInput(speed_limit.get_input_port(), "ur5e.position")
 
     demux = builder.AddNamedSystem("ur5e.state_demux", Demultiplexer([6, 6]))
     builder.Connect(plant.get_state_output_port(arm), demux.get_input_port())
@@ -122,17 +130,20 @@ def stop_rendering(station: Diagram, root_context: Context) -> None:
         scene_graph.RemoveRenderer(context, renderer)
 
 
-def _set_ball_resolution(plant: MultibodyPlant, scene_graph, hint: float) -> None:
-    """Overrides the stylus ball's hydroelastic mesh resolution with the scenario's
-    (docs/design.md §5: R/10 is 0.9 % low at ~0.75x real time; R/20 is within 1.1 % at ~0.2x;
-    issue 13: R/5 read the force 4.5 % low at 1 mm and the slope 1.3 % low on a 1 MPa block,
-    so R/10 stays)."""
-    inspector = scene_graph.model_inspector()
+def _joint_speed_limits(plant: MultibodyPlant, arm) -> np.ndarray:
+    """The UR5e joints' velocity limits (rad/s, ``ur5e.urdf``: pi), in ``UR5E_JOINTS`` order."""
+    upper = plant.GetVelocityUpperLimits()
+    return np.array(
+        [upper[plant.GetJointByName(name, arm).velocity_start()] for name in UR5E_JOINTS]
+    )
+
+
+def _set_ball_mesh(plant: MultibodyPlant, scene_graph, hint: float) -> None:
+    """Gives the stylus ball Drake's sphere tessellation at the scenario's resolution, scaled
+    to the sphere (:func:`hardprobe.models.ball_mesh.ball_shape`, docs/design.md §5)."""
     ball = plant.GetBodyByName("stylus")
     for geometry_id in plant.GetCollisionGeometriesForBody(ball):
-        props = ProximityProperties(inspector.GetProximityProperties(geometry_id))
-        props.UpdateProperty("hydroelastic", "resolution_hint", hint)
-        scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kReplace)
+        scene_graph.ChangeShape(plant.get_source_id(), geometry_id, ball_shape(BALL_RADIUS, hint))
 
 
 def _add_camera(builder: DiagramBuilder, plant, scene_graph, scenario: Scenario) -> None:
