@@ -168,6 +168,9 @@ SESSION_STDS = {"z-": 0.0002, "x-": 0.001, "y-": 0.001}
 OLD_CELL = "plant_config: {time_step: 0.001}\nball_resolution_hint: 0.00025\n"
 #: The simulated cell of main before this round: 4 ms plant step, R/10 ball mesh.
 MAIN_CELL = "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.00025\n"
+#: The fast cell's parts one at a time: its 8 ms plant step, its R/5 ball mesh.
+STEP8_CELL = "plant_config: {time_step: 0.008}\nball_resolution_hint: 0.00025\n"
+BALL5_CELL = "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.0005\n"
 
 
 @dc.dataclass(frozen=True)
@@ -187,6 +190,11 @@ class Setting:
     #: Travel through the safe height above the box on every long move, as all code before
     #: the direct legs of :func:`hardprobe.systems.probe_planning.plan_travel` did.
     via_travel: bool = True
+    #: The station before the fast cell: the ball is Drake's own sphere mesh at the scenario's
+    #: resolution (inside the sphere, not the mesh of :mod:`hardprobe.models.ball_mesh` scaled
+    #: to it) and commands reach the joint servo without the joint
+    #: speed limit.
+    old_station: bool = True
 
 
 SETTINGS: dict[str, Setting] = {
@@ -223,15 +231,17 @@ SETTINGS: dict[str, Setting] = {
         "ball_resolution_hint: 0.00025\n",
         OLD_PROTOCOL,
     ),
-    "new_cell": Setting("the shipped cell, old protocol", "", OLD_PROTOCOL),
+    "new_cell": Setting("the shipped cell, old protocol", "", OLD_PROTOCOL, old_station=False),
     "fixed_zone": Setting(
         "the shipped defaults with main's protocol (fixed 10 mm slow zone, 3 rad/s^2)",
         protocol={**MAIN_PROTOCOL, "approach_min_mm": 10.0, "joint_accel_rad_s2": 3.0},
+        old_station=False,
     ),
     "new": Setting(
         "the shipped defaults (cell, protocol, direct travel legs; slow zone from the std)",
         surface_std=SESSION_STDS,
         via_travel=False,
+        old_station=False,
     ),
     "main": Setting(
         "main before this round: 4 ms step, R/10 ball, travel via the safe height",
@@ -262,6 +272,28 @@ SETTINGS: dict[str, Setting] = {
         "new with the travel at 3 rad/s^2 (before the arrival check)",
         protocol={**MAIN_PROTOCOL, "joint_accel_rad_s2": 3.0},
         surface_std=SESSION_STDS,
+        old_station=False,
+    ),
+    "cell4": Setting(
+        "today's protocol and travel on the cell before the fast cell: 4 ms step, Drake's R/10 "
+        "sphere, no joint speed limit",
+        MAIN_CELL,
+        surface_std=SESSION_STDS,
+        via_travel=False,
+    ),
+    "step8_only": Setting(
+        "cell4 with the 8 ms plant step and the joint speed limit",
+        STEP8_CELL,
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
+    ),
+    "ball5_only": Setting(
+        "cell4 with the R/5 ball scaled to the sphere and the joint speed limit",
+        BALL5_CELL,
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
     ),
 }
 
@@ -298,10 +330,31 @@ def protocol_of(setting: Setting) -> ProbeProtocol:
 def _patched(setting: Setting, stack: contextlib.ExitStack) -> None:
     """Enters the patches that stand in for main's code in ``setting`` (the travel always via
     the safe height)."""
+    from hardprobe.station import sim_station
     from hardprobe.systems import probe_planning
 
     if setting.via_travel:
         stack.enter_context(mock.patch.object(probe_planning, "stylus_clear", _never_clear))
+    if setting.old_station:
+        stack.enter_context(mock.patch.object(sim_station, "_set_ball_mesh", _drake_sphere))
+        stack.enter_context(mock.patch.object(sim_station, "_joint_speed_limits", _no_limits))
+
+
+def _drake_sphere(plant, scene_graph, hint: float) -> None:
+    """Stands in for ``_set_ball_mesh`` in the old station: the ball stays the stylus model's
+    sphere, which Drake meshes at the scenario's ``resolution_hint``."""
+    from pydrake.geometry import ProximityProperties, RoleAssign
+
+    inspector = scene_graph.model_inspector()
+    for geometry_id in plant.GetCollisionGeometriesForBody(plant.GetBodyByName("stylus")):
+        props = ProximityProperties(inspector.GetProximityProperties(geometry_id))
+        props.UpdateProperty("hydroelastic", "resolution_hint", hint)
+        scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kReplace)
+
+
+def _no_limits(plant, arm) -> np.ndarray:
+    """Stands in for ``_joint_speed_limits`` in the old station: no limit."""
+    return np.full(6, np.inf)
 
 
 def _never_clear(ik, plan) -> bool:
