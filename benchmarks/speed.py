@@ -26,9 +26,18 @@ per setting, in a temporary folder. Both print wall and CPU s, robot s, real-tim
 (robot / wall) and robot s per CPU s (the real-time factor on an idle core: on a loaded
 machine wall time measures the load), robot time per probe by phase, and each probe's
 hardness against the first setting's (load-cell noise off unless ``--load-cell-noise``), with
-the machine and command.
+the machine and command. A session's planner picks its next target from the probes so far, so
+settings whose hardness differs by a few 0.1 % soon probe other targets; ``session
+--same-targets`` then probes the first setting's session targets (in its order, with the
+slow zones its probes had) with every setting, the first included, and prints their hardness
+side by side. The same setting reads up to ~0.6 % apart on a soft lateral target in a session
+and in this replay (the arm arrives along another path), so the replay compares every setting
+along one path.
 
-Length: ~460 lines because the settings compared, the fixed-target probe run and the session
+Settings with ``old_station`` put the station before the fast cell back in (Drake's sphere
+mesh for the ball, no joint speed limit) by patching ``hardprobe.station.sim_station``.
+
+Length: ~680 lines because the settings compared, the fixed-target probe run and the session
 run are printed side by side from one script.
 """
 
@@ -171,6 +180,9 @@ MAIN_CELL = "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.00025\n"
 #: The fast cell's parts one at a time: its 8 ms plant step, its R/5 ball mesh.
 STEP8_CELL = "plant_config: {time_step: 0.008}\nball_resolution_hint: 0.00025\n"
 BALL5_CELL = "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.0005\n"
+#: Candidates beside the fast cell: a 6 ms step with the R/5 ball, the R/2.5 ball at 4 ms.
+STEP6_CELL = "plant_config: {time_step: 0.006}\nball_resolution_hint: 0.0005\n"
+BALL25_CELL = "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.001\n"
 
 
 @dc.dataclass(frozen=True)
@@ -284,6 +296,20 @@ SETTINGS: dict[str, Setting] = {
     "step8_only": Setting(
         "cell4 with the 8 ms plant step and the joint speed limit",
         STEP8_CELL,
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
+    ),
+    "step6": Setting(
+        "the fast cell with a 6 ms plant step",
+        STEP6_CELL,
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
+    ),
+    "ball25_step4": Setting(
+        "cell4 with the R/2.5 ball scaled to the sphere and the joint speed limit",
+        BALL25_CELL,
         surface_std=SESSION_STDS,
         via_travel=False,
         old_station=False,
@@ -408,8 +434,11 @@ def _run_probes(setting: Setting, object_name: str, load_cell_noise: bool, targe
     setup_wall = time.perf_counter() - wall0
     wall0, cpu0, robot0 = time.perf_counter(), time.process_time(), context.get_time()
     results = []
-    for index, (point, direction) in enumerate(targets):
-        std = None if setting.surface_std is None else setting.surface_std[direction]
+    for index, (point, direction, *logged) in enumerate(targets):
+        if logged:
+            std = logged[0]
+        else:
+            std = None if setting.surface_std is None else setting.surface_std[direction]
         target = ProbeTarget(
             index, 1 if direction == "z-" else 2, np.array(point), direction, surface_std=std
         )
@@ -429,6 +458,8 @@ def _run_probes(setting: Setting, object_name: str, load_cell_noise: bool, targe
                 "status": r.status,
                 "reason": r.extra.get("reason", ""),
                 "hardness_n_per_mm": float(r.hardness_n_per_mm),
+                "displacement_mm": np.asarray(r.displacement_mm, dtype=float).tolist(),
+                "force_n": np.asarray(r.force_n, dtype=float).tolist(),
                 **{f"time_{p}_s": float(r.extra.get(f"time_{p}_s", 0.0)) for p in PHASES},
             }
             for r in results
@@ -461,6 +492,8 @@ def run_session_setting(setting: Setting, args, folder: Path) -> dict:
             {
                 "status": r["status"],
                 "target": r["target"],
+                "direction": r["direction"],
+                "surface_std": _logged_std(r, config.protocol),
                 "hardness_n_per_mm": r["hardness_n_per_mm"]
                 if r["hardness_n_per_mm"] is not None
                 else math.nan,
@@ -469,6 +502,21 @@ def run_session_setting(setting: Setting, args, folder: Path) -> dict:
             for r in records
         ],
     }
+
+
+def _logged_std(record: dict, protocol: ProbeProtocol) -> float:
+    """A surface std (m) giving the slow zone the session's probe had (``approach_slow_mm``,
+    :func:`hardprobe.probing.approach.slow_zone_mm`): 0 where it was the minimum."""
+    slow_mm = float(record.get("approach_slow_mm") or protocol.approach_min_mm)
+    extra_mm = slow_mm - protocol.approach_margin_mm
+    if slow_mm <= protocol.approach_min_mm or extra_mm <= 0:
+        return 0.0
+    return 1e-3 * extra_mm / protocol.approach_sigmas
+
+
+def same_targets(reference: dict) -> list:
+    """The (point, direction, surface std) of each probe of a session run, in order."""
+    return [(p["target"], p["direction"], p["surface_std"]) for p in reference["probes"]]
 
 
 def _keep(station, root_context) -> None:
@@ -577,6 +625,12 @@ def main(argv: list[str] | None = None) -> int:
         "--probes", type=int, default=len(PROBE_TARGETS), help="probes: the first N targets"
     )
     parser.add_argument("--load-cell-noise", action="store_true", help="keep the load-cell noise")
+    parser.add_argument(
+        "--same-targets",
+        action="store_true",
+        help="session: then probe the first setting's session targets with every setting "
+        "(station, camera and controller, no planner) and compare the hardness there",
+    )
     parser.add_argument("--json", type=Path, help="also write the runs to this JSON file")
     parser.add_argument(
         "--table-from", type=Path, help="print the table of a --json file of an earlier run"
@@ -600,10 +654,33 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 runs[name] = run_session_setting(SETTINGS[name], args, Path(tmp) / name)
             print(f"  {name} done in {time.perf_counter() - t0:.0f} s", flush=True)
+        replays: dict[str, dict] = {}
+        if args.mode == "session" and args.same_targets:
+            targets = same_targets(runs[args.settings[0]])
+            for name in args.settings:
+                t0 = time.perf_counter()
+                replays[name] = run_probes(
+                    SETTINGS[name], args.object, args.load_cell_noise, targets
+                )
+                print(
+                    f"  {name} at {args.settings[0]}'s targets done in "
+                    f"{time.perf_counter() - t0:.0f} s",
+                    flush=True,
+                )
     print()
     print_table(args.settings, runs, started)
+    if replays:
+        print()
+        print(
+            f"The same {len(targets)} targets ({args.settings[0]}'s session, in its order) "
+            "probed by each setting with the station, camera and controller (no planner):"
+        )
+        print()
+        print_table(args.settings, replays, started)
     if args.json is not None:
-        args.json.write_text(json.dumps({"machine": started, "runs": runs}, indent=1))
+        args.json.write_text(
+            json.dumps({"machine": started, "runs": runs, "replays": replays}, indent=1)
+        )
     return 0
 
 
