@@ -188,9 +188,21 @@ class ControllerState:
         deep copy cost ~20 % of the simulation's wall time)."""
         return self
 
+    def replace(self, **changes) -> ControllerState:
+        """This state with ``changes`` (fields by name): ``dataclasses.replace`` without its
+        ``__init__`` call over all 21 fields, which at 4-5 calls per 2 ms update cost ~5 % of
+        a session's CPU (issue 13). No field is derived or checked, so nothing is skipped."""
+        unknown = changes.keys() - self.__dict__.keys()
+        if unknown:
+            raise TypeError(f"ControllerState has no field {sorted(unknown)}")
+        new = object.__new__(ControllerState)
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(changes)
+        return new
+
     def recorded(self, **changes) -> ControllerState:
         """This state with ``changes`` to its :class:`PressRecord`."""
-        return dc.replace(self, record=dc.replace(self.record, **changes))
+        return self.replace(record=dc.replace(self.record, **changes))
 
 
 def _aabb_key(aabb) -> tuple | None:
@@ -318,7 +330,7 @@ class ProbeController(LeafSystem):
     # ----------------------------------------------------------------- updates
     def _initialize(self, context, state) -> None:
         q = np.asarray(self._q_in.Eval(context), dtype=float).copy()
-        new = dc.replace(self._read(context), q_cmd=q)
+        new = self._read(context).replace(q_cmd=q)
         state.get_mutable_abstract_state(self._state).set_value(new)
 
     def _update(self, context, state) -> None:
@@ -329,7 +341,7 @@ class ProbeController(LeafSystem):
         target = self._target_in.Eval(context)
         new = self._step(old, t, q_meas, force, target, context)
         q_cmd = old.q_cmd + np.clip(new.q_cmd - old.q_cmd, -self._max_step, self._max_step)
-        new = dc.replace(new, q_cmd=q_cmd)
+        new = new.replace(q_cmd=q_cmd)
         state.get_mutable_abstract_state(self._state).set_value(new)
 
     def _step(self, s: ControllerState, t, q_meas, force, target, context) -> ControllerState:
@@ -340,13 +352,13 @@ class ProbeController(LeafSystem):
             return s
         if t - s.t_start > p.timeout_s and not s.ending:
             if s.mode in ("travel", "tare"):
-                return self._finish(dc.replace(s, ending="timeout", q_cmd=q_meas.copy()), t)
-            s = self._enter(dc.replace(s, ending="timeout"), "retract", t)
+                return self._finish(s.replace(ending="timeout", q_cmd=q_meas.copy()), t)
+            s = self._enter(s.replace(ending="timeout"), "retract", t)
         tared = force - s.record.tare
         if s.mode in ("approach", "settle", "press"):
             s = s.recorded(force_max=max(s.record.force_max, tared))
             if tared > p.force_limit_n:
-                return self._enter(dc.replace(s, ending="overload"), "retract", t)
+                return self._enter(s.replace(ending="overload"), "retract", t)
         handler = {
             "travel": self._travel,
             "tare": self._tare,
@@ -361,7 +373,7 @@ class ProbeController(LeafSystem):
     def _enter(self, s: ControllerState, mode: str, t: float) -> ControllerState:
         """Switches mode, booking the time spent in the previous one."""
         times = (*s.phase_times, (s.mode, t - s.t_mode))
-        return dc.replace(s, mode=mode, t_mode=t, phase_times=times, buffer=())
+        return s.replace(mode=mode, t_mode=t, phase_times=times, buffer=())
 
     def _start(
         self, s: ControllerState, t, q_meas, target: ProbeTarget, obstacle: tuple | None
@@ -382,7 +394,7 @@ class ProbeController(LeafSystem):
         plan = plan_probe(self._ik_for(obstacle), self._protocol, q_meas, target)
         if isinstance(plan, str):
             return self._unreachable(fresh, t, plan)
-        return dc.replace(fresh, mode="travel", plan=plan)
+        return fresh.replace(mode="travel", plan=plan)
 
     # ----------------------------------------------------------------- modes
     def _travel(self, s: ControllerState, t, q_meas, _force) -> ControllerState:
@@ -395,9 +407,9 @@ class ProbeController(LeafSystem):
         near = np.max(np.abs(q_meas - travel.waypoints[-1])) < _ARRIVED_RAD
         settled = s.settled + 1 if still and near and elapsed >= travel.duration else 0
         if settled >= _SETTLED_PERIODS or elapsed >= travel.duration + _ARRIVAL_GRACE_S:
-            s = dc.replace(s, q_cmd=q_cmd, s_cmd=0.0, v_cmd=0.0, q_meas_prev=None, settled=0)
+            s = s.replace(q_cmd=q_cmd, s_cmd=0.0, v_cmd=0.0, q_meas_prev=None, settled=0)
             return self._enter(s, "tare", t)
-        return dc.replace(s, q_cmd=q_cmd, q_meas_prev=q_meas.copy(), settled=settled)
+        return s.replace(q_cmd=q_cmd, q_meas_prev=q_meas.copy(), settled=settled)
 
     def _tare(self, s: ControllerState, t, _q_meas, raw_force) -> ControllerState:
         p = self._protocol
@@ -405,7 +417,7 @@ class ProbeController(LeafSystem):
             return s
         buffer = (*s.buffer, raw_force)
         if len(buffer) < p.tare_samples:
-            return dc.replace(s, buffer=buffer)
+            return s.replace(buffer=buffer)
         return self._enter(s.recorded(tare=float(np.mean(buffer))), "approach", t)
 
     def _approach(self, s: ControllerState, t, q_meas, force) -> ControllerState:
@@ -425,7 +437,7 @@ class ProbeController(LeafSystem):
         slow_from = s.s_slow
         limit = s.plan.approach_limit
         if s.s_cmd >= limit:
-            return self._enter(dc.replace(s, ending="no_contact"), "retract", t)
+            return self._enter(s.replace(ending="no_contact"), "retract", t)
         slow, accel = 1e-3 * p.approach_speed_mm_s, 1e-3 * p.line_accel_mm_s2
         speed = slow
         if s.s_cmd < slow_from:
@@ -446,11 +458,11 @@ class ProbeController(LeafSystem):
         fast = r.crossing_speed > _FAST_FACTOR * 1e-3 * p.approach_speed_mm_s
         if r.step == 0 and s.v_cmd == 0.0 and fast:
             s_crossing = float((r.crossing - s.plan.p_WS0) @ u)
-            s = dc.replace(s, s_slow=max(0.0, s_crossing - _BACKOFF_M), backoffs=s.backoffs + 1)
+            s = s.replace(s_slow=max(0.0, s_crossing - _BACKOFF_M), backoffs=s.backoffs + 1)
             s = s.recorded(above=0, crossing=None, crossing_speed=0.0, contact=None)
             return self._enter(s, "backoff", t)
         buffer = (*s.buffer, force)
-        s = dc.replace(s, buffer=buffer)
+        s = s.replace(buffer=buffer)
         n = p.settle_window
         held = t - s.t_mode
         if held < p.settle_min_s or len(buffer) < 2 * n:
@@ -467,7 +479,7 @@ class ProbeController(LeafSystem):
             unsettled=r.unsettled + (0 if settled else 1),
         )
         if r.step >= p.n_steps:
-            return self._enter(dc.replace(s, ending="ok"), "retract", t)
+            return self._enter(s.replace(ending="ok"), "retract", t)
         return self._enter(s.recorded(step=r.step + 1), "press", t)
 
     def _press(self, s: ControllerState, t, _q_meas, _force) -> ControllerState:
@@ -525,8 +537,8 @@ class ProbeController(LeafSystem):
         first unless it is already retracting)."""
         q = s.plan.line.q(s_cmd)
         if q is not None:
-            return dc.replace(s, q_cmd=q, s_cmd=s_cmd, v_cmd=v_cmd)
-        s = dc.replace(s, ending=fault_status("ik_lost"), v_cmd=0.0)
+            return s.replace(q_cmd=q, s_cmd=s_cmd, v_cmd=v_cmd)
+        s = s.replace(ending=fault_status("ik_lost"), v_cmd=0.0)
         if s.mode == "retract":
             return self._finish(self._enter(s, "idle", t), t)
         return self._enter(s, "retract", t)
@@ -536,7 +548,7 @@ class ProbeController(LeafSystem):
         result = ProbeResult(
             target=s.target, status="unreachable", t_start=t, t_end=t, extra={"reason": reason}
         )
-        return dc.replace(s, mode="idle", last_index=s.target.index, result=result)
+        return s.replace(mode="idle", last_index=s.target.index, result=result)
 
     def _finish(self, s: ControllerState, t) -> ControllerState:
         p = self._protocol
@@ -574,4 +586,4 @@ class ProbeController(LeafSystem):
             t_end=t,
             extra=extra,
         )
-        return dc.replace(s, mode="idle", last_index=s.target.index, result=result)
+        return s.replace(mode="idle", last_index=s.target.index, result=result)
