@@ -34,7 +34,7 @@ side by side. The same setting reads up to ~0.6 % apart on a soft lateral target
 and in this replay (the arm arrives along another path), so the replay compares every setting
 along one path.
 
-Settings with ``old_station`` put the station before the fast cell back in (Drake's sphere
+Settings with ``old_station`` put the station before the scaled ball back in (Drake's sphere
 mesh for the ball, no joint speed limit) by patching ``hardprobe.station.sim_station``.
 
 Length: ~680 lines because the settings compared, the fixed-target probe run and the session
@@ -177,12 +177,6 @@ SESSION_STDS = {"z-": 0.0002, "x-": 0.001, "y-": 0.001}
 OLD_CELL = "plant_config: {time_step: 0.001}\nball_resolution_hint: 0.00025\n"
 #: The simulated cell of main before this round: 4 ms plant step, R/10 ball mesh.
 MAIN_CELL = "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.00025\n"
-#: The fast cell's parts one at a time: its 8 ms plant step, its R/5 ball mesh.
-STEP8_CELL = "plant_config: {time_step: 0.008}\nball_resolution_hint: 0.00025\n"
-BALL5_CELL = "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.0005\n"
-#: Candidates beside the fast cell: a 6 ms step with the R/5 ball, the R/2.5 ball at 4 ms.
-STEP6_CELL = "plant_config: {time_step: 0.006}\nball_resolution_hint: 0.0005\n"
-BALL25_CELL = "plant_config: {time_step: 0.004}\nball_resolution_hint: 0.001\n"
 
 
 @dc.dataclass(frozen=True)
@@ -202,7 +196,7 @@ class Setting:
     #: Travel through the safe height above the box on every long move, as all code before
     #: the direct legs of :func:`hardprobe.systems.probe_planning.plan_travel` did.
     via_travel: bool = True
-    #: The station before the fast cell: the ball is Drake's own sphere mesh at the scenario's
+    #: The station before the scaled ball: the ball is Drake's own sphere mesh at the scenario's
     #: resolution (inside the sphere, not the mesh of :mod:`hardprobe.models.ball_mesh` scaled
     #: to it) and commands reach the joint servo without the joint
     #: speed limit.
@@ -287,36 +281,29 @@ SETTINGS: dict[str, Setting] = {
         old_station=False,
     ),
     "cell4": Setting(
-        "today's protocol and travel on the cell before the fast cell: 4 ms step, Drake's R/10 "
+        "today's protocol and travel on the cell before the scaled ball: 4 ms step, Drake's R/10 "
         "sphere, no joint speed limit",
         MAIN_CELL,
         surface_std=SESSION_STDS,
         via_travel=False,
     ),
-    "step8_only": Setting(
-        "cell4 with the 8 ms plant step and the joint speed limit",
-        STEP8_CELL,
+    "new_step8": Setting(
+        "new with an 8 ms plant step",
+        "plant_config: {time_step: 0.008}\n",
         surface_std=SESSION_STDS,
         via_travel=False,
         old_station=False,
     ),
-    "step6": Setting(
-        "the fast cell with a 6 ms plant step",
-        STEP6_CELL,
+    "new_step6": Setting(
+        "new with a 6 ms plant step",
+        "plant_config: {time_step: 0.006}\n",
         surface_std=SESSION_STDS,
         via_travel=False,
         old_station=False,
     ),
-    "ball25_step4": Setting(
-        "cell4 with the R/2.5 ball scaled to the sphere and the joint speed limit",
-        BALL25_CELL,
-        surface_std=SESSION_STDS,
-        via_travel=False,
-        old_station=False,
-    ),
-    "ball5_only": Setting(
-        "cell4 with the R/5 ball scaled to the sphere and the joint speed limit",
-        BALL5_CELL,
+    "new_ball25": Setting(
+        "new with the R/2.5 ball (1 mm hint, 128 triangles) scaled to the sphere",
+        "ball_resolution_hint: 0.001\n",
         surface_std=SESSION_STDS,
         via_travel=False,
         old_station=False,

@@ -4,7 +4,7 @@
 # radians. Override any key on the command line: --scenario-text '{depth_noise: {seed: 3}}'.
 driver: sim
 plant_config:
-  time_step: 0.008
+  time_step: 0.004
   contact_model: hydroelastic_with_fallback
   discrete_contact_approximation: lagged
 object:

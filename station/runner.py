@@ -83,15 +83,14 @@ class _Recorder:
         self._raw_shown = False
         station = session.station
         self._q_port = station.GetOutputPort("ur5e.position_measured")
+        self._result_port = session.controller.GetOutputPort("probe_result")
         self._fault_port = (
             station.GetOutputPort(FAULT_PORT) if station.HasOutputPort(FAULT_PORT) else None
         )
 
     def __call__(self, root_context) -> EventStatus:
         controller = self._session.controller
-        result = controller.GetOutputPort("probe_result").Eval(
-            controller.GetMyContextFromRoot(root_context)
-        )
+        result = self._result_port.Eval(controller.GetMyContextFromRoot(root_context))
         if isinstance(result, ProbeResult) and result.index not in self._logged:
             self.log_result(result, root_context.get_time())
         if self._view is not None:

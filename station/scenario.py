@@ -130,16 +130,17 @@ def default_camera_config() -> CameraConfig:
 
 
 def default_plant_config() -> MultibodyPlantConfig:
-    """The simulated cell's plant: an 8 ms discrete step with the lagged contact
-    approximation. Against the 4 ms step with Drake's R/10 ball (``python -m benchmarks.speed``,
-    load-cell noise off), together with the R/5 ball of :mod:`hardprobe.models.ball_mesh`:
-    hardness within 0.4 % per probe for 2.4x less CPU (issue 13); the joint speed limit in front
-    of the arm's servo (:mod:`hardprobe.systems.joint_speed_limit`) keeps a far command from
-    slamming the arm through the object in one step. ``sap`` read 6 % low and ``similar`` was
-    slower (issue 13). The arm's commands keep their own period (``ArmConfig.command_period``),
-    which the controller and the command interpolator share."""
+    """The simulated cell's plant: a 4 ms discrete step with the lagged contact
+    approximation. Measured against the 1 ms step (``benchmarks/speed.py probes``, load-cell
+    noise off): hardness within 0.6 % per probe, 1.9x less CPU (3.6x with the render engine
+    removed after T0). An 8 ms step (issue 13, with the R/5 ball of
+    :mod:`hardprobe.models.ball_mesh`: 1.2x less CPU again) read two of the default session's 40
+    targets more than 1 % apart (a 0.006 N/mm probe on the lean/fat seam 8.4 % low), 6 ms one
+    (7.3 %), so the step stays 4 ms. ``sap`` read 6 % low and ``similar`` was slower (issue 13).
+    The arm's commands keep their own period (``ArmConfig.command_period``), which the
+    controller and the command interpolator share."""
     return MultibodyPlantConfig(
-        time_step=0.008,
+        time_step=0.004,
         contact_model="hydroelastic_with_fallback",
         discrete_contact_approximation="lagged",
     )

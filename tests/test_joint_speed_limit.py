@@ -52,8 +52,8 @@ def test_bad_limits_are_refused():
 @pytest.mark.slow
 def test_station_follows_a_one_radian_jump_within_the_joint_speed_limit():
     """A 1 rad command on the base joint: the target turns at pi rad/s, the arm follows it (the
-    stiff servo overshoots the target's speed by ~26 % after its instant start; without the
-    limit it turned at 16.5 rad/s) and arrives."""
+    stiff servo overshoots the target's speed by ~40 % after its instant start, 26 % with an
+    8 ms plant step; without the limit it turned at 16.5 rad/s) and arrives."""
     scenario = load_scenario(
         data="load_cell: {noise_enabled: false}\ndepth_noise: {enabled: false}"
     )
@@ -66,6 +66,6 @@ def test_station_follows_a_one_radian_jump_within_the_joint_speed_limit():
     for k in range(1, 126):
         simulator.AdvanceTo(k * 0.004)
         speeds.append(abs(station.GetOutputPort("ur5e.velocity_estimated").Eval(context)[0]))
-    assert 0.9 * np.pi < max(speeds) < 1.35 * np.pi
+    assert 0.9 * np.pi < max(speeds) < 1.5 * np.pi
     q = station.GetOutputPort("ur5e.position_measured").Eval(context)
     assert np.allclose(q, q0 + [1.0, 0, 0, 0, 0, 0], atol=2e-3)
