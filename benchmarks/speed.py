@@ -26,9 +26,18 @@ per setting, in a temporary folder. Both print wall and CPU s, robot s, real-tim
 (robot / wall) and robot s per CPU s (the real-time factor on an idle core: on a loaded
 machine wall time measures the load), robot time per probe by phase, and each probe's
 hardness against the first setting's (load-cell noise off unless ``--load-cell-noise``), with
-the machine and command.
+the machine and command. A session's planner picks its next target from the probes so far, so
+settings whose hardness differs by a few 0.1 % soon probe other targets; ``session
+--same-targets`` then probes the first setting's session targets (in its order, with the
+slow zones its probes had) with every setting, the first included, and prints their hardness
+side by side. The same setting reads up to ~0.6 % apart on a soft lateral target in a session
+and in this replay (the arm arrives along another path), so the replay compares every setting
+along one path.
 
-Length: ~460 lines because the settings compared, the fixed-target probe run and the session
+Settings with ``old_station`` put the station before the scaled ball back in (Drake's sphere
+mesh for the ball, no joint speed limit) by patching ``hardprobe.station.sim_station``.
+
+Length: ~680 lines because the settings compared, the fixed-target probe run and the session
 run are printed side by side from one script.
 """
 
@@ -187,6 +196,11 @@ class Setting:
     #: Travel through the safe height above the box on every long move, as all code before
     #: the direct legs of :func:`hardprobe.systems.probe_planning.plan_travel` did.
     via_travel: bool = True
+    #: The station before the scaled ball: the ball is Drake's own sphere mesh at the scenario's
+    #: resolution (inside the sphere, not the mesh of :mod:`hardprobe.models.ball_mesh` scaled
+    #: to it) and commands reach the joint servo without the joint
+    #: speed limit.
+    old_station: bool = True
 
 
 SETTINGS: dict[str, Setting] = {
@@ -223,15 +237,17 @@ SETTINGS: dict[str, Setting] = {
         "ball_resolution_hint: 0.00025\n",
         OLD_PROTOCOL,
     ),
-    "new_cell": Setting("the shipped cell, old protocol", "", OLD_PROTOCOL),
+    "new_cell": Setting("the shipped cell, old protocol", "", OLD_PROTOCOL, old_station=False),
     "fixed_zone": Setting(
         "the shipped defaults with main's protocol (fixed 10 mm slow zone, 3 rad/s^2)",
         protocol={**MAIN_PROTOCOL, "approach_min_mm": 10.0, "joint_accel_rad_s2": 3.0},
+        old_station=False,
     ),
     "new": Setting(
         "the shipped defaults (cell, protocol, direct travel legs; slow zone from the std)",
         surface_std=SESSION_STDS,
         via_travel=False,
+        old_station=False,
     ),
     "main": Setting(
         "main before this round: 4 ms step, R/10 ball, travel via the safe height",
@@ -262,6 +278,35 @@ SETTINGS: dict[str, Setting] = {
         "new with the travel at 3 rad/s^2 (before the arrival check)",
         protocol={**MAIN_PROTOCOL, "joint_accel_rad_s2": 3.0},
         surface_std=SESSION_STDS,
+        old_station=False,
+    ),
+    "cell4": Setting(
+        "today's protocol and travel on the cell before the scaled ball: 4 ms step, Drake's R/10 "
+        "sphere, no joint speed limit",
+        MAIN_CELL,
+        surface_std=SESSION_STDS,
+        via_travel=False,
+    ),
+    "new_step8": Setting(
+        "new with an 8 ms plant step",
+        "plant_config: {time_step: 0.008}\n",
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
+    ),
+    "new_step6": Setting(
+        "new with a 6 ms plant step",
+        "plant_config: {time_step: 0.006}\n",
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
+    ),
+    "new_ball25": Setting(
+        "new with the R/2.5 ball (1 mm hint, 128 triangles) scaled to the sphere",
+        "ball_resolution_hint: 0.001\n",
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
     ),
 }
 
@@ -298,10 +343,31 @@ def protocol_of(setting: Setting) -> ProbeProtocol:
 def _patched(setting: Setting, stack: contextlib.ExitStack) -> None:
     """Enters the patches that stand in for main's code in ``setting`` (the travel always via
     the safe height)."""
+    from hardprobe.station import sim_station
     from hardprobe.systems import probe_planning
 
     if setting.via_travel:
         stack.enter_context(mock.patch.object(probe_planning, "stylus_clear", _never_clear))
+    if setting.old_station:
+        stack.enter_context(mock.patch.object(sim_station, "_set_ball_mesh", _drake_sphere))
+        stack.enter_context(mock.patch.object(sim_station, "_joint_speed_limits", _no_limits))
+
+
+def _drake_sphere(plant, scene_graph, hint: float) -> None:
+    """Stands in for ``_set_ball_mesh`` in the old station: the ball stays the stylus model's
+    sphere, which Drake meshes at the scenario's ``resolution_hint``."""
+    from pydrake.geometry import ProximityProperties, RoleAssign
+
+    inspector = scene_graph.model_inspector()
+    for geometry_id in plant.GetCollisionGeometriesForBody(plant.GetBodyByName("stylus")):
+        props = ProximityProperties(inspector.GetProximityProperties(geometry_id))
+        props.UpdateProperty("hydroelastic", "resolution_hint", hint)
+        scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kReplace)
+
+
+def _no_limits(plant, arm) -> np.ndarray:
+    """Stands in for ``_joint_speed_limits`` in the old station: no limit."""
+    return np.full(6, np.inf)
 
 
 def _never_clear(ik, plan) -> bool:
@@ -355,8 +421,11 @@ def _run_probes(setting: Setting, object_name: str, load_cell_noise: bool, targe
     setup_wall = time.perf_counter() - wall0
     wall0, cpu0, robot0 = time.perf_counter(), time.process_time(), context.get_time()
     results = []
-    for index, (point, direction) in enumerate(targets):
-        std = None if setting.surface_std is None else setting.surface_std[direction]
+    for index, (point, direction, *logged) in enumerate(targets):
+        if logged:
+            std = logged[0]
+        else:
+            std = None if setting.surface_std is None else setting.surface_std[direction]
         target = ProbeTarget(
             index, 1 if direction == "z-" else 2, np.array(point), direction, surface_std=std
         )
@@ -376,6 +445,8 @@ def _run_probes(setting: Setting, object_name: str, load_cell_noise: bool, targe
                 "status": r.status,
                 "reason": r.extra.get("reason", ""),
                 "hardness_n_per_mm": float(r.hardness_n_per_mm),
+                "displacement_mm": np.asarray(r.displacement_mm, dtype=float).tolist(),
+                "force_n": np.asarray(r.force_n, dtype=float).tolist(),
                 **{f"time_{p}_s": float(r.extra.get(f"time_{p}_s", 0.0)) for p in PHASES},
             }
             for r in results
@@ -408,6 +479,8 @@ def run_session_setting(setting: Setting, args, folder: Path) -> dict:
             {
                 "status": r["status"],
                 "target": r["target"],
+                "direction": r["direction"],
+                "surface_std": _logged_std(r, config.protocol),
                 "hardness_n_per_mm": r["hardness_n_per_mm"]
                 if r["hardness_n_per_mm"] is not None
                 else math.nan,
@@ -416,6 +489,21 @@ def run_session_setting(setting: Setting, args, folder: Path) -> dict:
             for r in records
         ],
     }
+
+
+def _logged_std(record: dict, protocol: ProbeProtocol) -> float:
+    """A surface std (m) giving the slow zone the session's probe had (``approach_slow_mm``,
+    :func:`hardprobe.probing.approach.slow_zone_mm`): 0 where it was the minimum."""
+    slow_mm = float(record.get("approach_slow_mm") or protocol.approach_min_mm)
+    extra_mm = slow_mm - protocol.approach_margin_mm
+    if slow_mm <= protocol.approach_min_mm or extra_mm <= 0:
+        return 0.0
+    return 1e-3 * extra_mm / protocol.approach_sigmas
+
+
+def same_targets(reference: dict) -> list:
+    """The (point, direction, surface std) of each probe of a session run, in order."""
+    return [(p["target"], p["direction"], p["surface_std"]) for p in reference["probes"]]
 
 
 def _keep(station, root_context) -> None:
@@ -524,6 +612,12 @@ def main(argv: list[str] | None = None) -> int:
         "--probes", type=int, default=len(PROBE_TARGETS), help="probes: the first N targets"
     )
     parser.add_argument("--load-cell-noise", action="store_true", help="keep the load-cell noise")
+    parser.add_argument(
+        "--same-targets",
+        action="store_true",
+        help="session: then probe the first setting's session targets with every setting "
+        "(station, camera and controller, no planner) and compare the hardness there",
+    )
     parser.add_argument("--json", type=Path, help="also write the runs to this JSON file")
     parser.add_argument(
         "--table-from", type=Path, help="print the table of a --json file of an earlier run"
@@ -547,10 +641,33 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 runs[name] = run_session_setting(SETTINGS[name], args, Path(tmp) / name)
             print(f"  {name} done in {time.perf_counter() - t0:.0f} s", flush=True)
+        replays: dict[str, dict] = {}
+        if args.mode == "session" and args.same_targets:
+            targets = same_targets(runs[args.settings[0]])
+            for name in args.settings:
+                t0 = time.perf_counter()
+                replays[name] = run_probes(
+                    SETTINGS[name], args.object, args.load_cell_noise, targets
+                )
+                print(
+                    f"  {name} at {args.settings[0]}'s targets done in "
+                    f"{time.perf_counter() - t0:.0f} s",
+                    flush=True,
+                )
     print()
     print_table(args.settings, runs, started)
+    if replays:
+        print()
+        print(
+            f"The same {len(targets)} targets ({args.settings[0]}'s session, in its order) "
+            "probed by each setting with the station, camera and controller (no planner):"
+        )
+        print()
+        print_table(args.settings, replays, started)
     if args.json is not None:
-        args.json.write_text(json.dumps({"machine": started, "runs": runs}, indent=1))
+        args.json.write_text(
+            json.dumps({"machine": started, "runs": runs, "replays": replays}, indent=1)
+        )
     return 0
 
 
