@@ -139,3 +139,33 @@ def test_candidate_covariance_equals_sklearn_posterior_covariance():
     expected = cov[rows] - 0.05 * np.eye(60)[rows]
     _assert_close(engine.candidate_covariance(rows), expected)
     _assert_close(reference.candidate_covariance(rows), expected)
+
+
+def test_candidate_covariance_is_kept_up_to_date_across_appends():
+    """The block asked for once is updated on every append (candidate and off-candidate rows),
+    and after each equals the scikit-learn posterior covariance of the rows so far; asking for
+    other rows gives theirs, and the returned block is a copy the caller may change."""
+    rng = np.random.default_rng(8)
+    kernel = ConstantKernel(0.6) * RBF([0.3, 0.2, 0.5]) + WhiteKernel(0.02)
+    C = rng.uniform(-0.5, 0.5, (50, 3))
+    X0 = rng.uniform(-0.5, 0.5, (4, 3))
+    y0 = rng.normal(size=4)
+    engine = IncrementalGp(kernel, X0, y0, candidates=C)
+    rows = np.array([3, 10, 42])
+    X, y = list(X0), list(y0)
+    engine.candidate_covariance(rows)[:] = 1e9
+    for step in range(6):
+        v = float(rng.normal())
+        if step % 2:
+            x = rng.uniform(-0.5, 0.5, 3)
+            engine.append(x, v)
+        else:
+            x = C[5 * step + 1]
+            engine.append_candidate(5 * step + 1, v)
+        X.append(x)
+        y.append(v)
+        gpr = GaussianProcessRegressor(kernel, alpha=1e-10, optimizer=None).fit(np.array(X), y)
+        _, cov = gpr.predict(C, return_cov=True)
+        _assert_close(engine.candidate_covariance(rows), cov[rows] - 0.02 * np.eye(50)[rows])
+    other = np.array([0, 49])
+    _assert_close(engine.candidate_covariance(other), cov[other] - 0.02 * np.eye(50)[other])

@@ -13,7 +13,10 @@ and variance at C. Appending a point costs:
 - O(n m) when the point is candidate j (its column V[:, j] is already L^-1 k(X, p)),
 - O(n0^2 + n m) otherwise (one triangular solve with L0),
 
-and variances update by subtracting the new row of V squared. The posterior equals
+and variances update by subtracting the new row of V squared. The latent covariance between
+a fixed set of candidate rows R and all candidates, k(C_R, C) - V_R^T V, is computed once on
+request (O(n r m)) and then kept by subtracting w_R w^T for each new row w of V (O(r m)), so
+a rule that reads it every step (``ivr``) does not pay O(n r m) a step. The posterior equals
 scikit-learn's ``GaussianProcessRegressor(kernel, alpha=alpha, optimizer=None,
 normalize_y=False)`` fitted on the same rows: the predictive variance includes the
 kernel's white-noise level, as scikit-learn's does.
@@ -81,6 +84,8 @@ class IncrementalGp:
         self._bp = np.zeros(0)
         self._alpha_vec: np.ndarray | None = None
         self._C: np.ndarray | None = None
+        self._cov_rows: np.ndarray | None = None
+        self._cov: np.ndarray | None = None
         if candidates is not None:
             self._track(_as_points(candidates, self.dim, "candidates"))
 
@@ -129,6 +134,7 @@ class IncrementalGp:
         """Stop tracking the candidate set (frees its n x m block)."""
         self._C = None
         self._V0 = self._W = self._cand_var = self._cand_mean = None
+        self._cov_rows = self._cov = None
 
     def _grow(self) -> None:
         cap = max(16, 2 * self._cap)
@@ -188,6 +194,8 @@ class IncrementalGp:
             self._W[q] = w
             self._cand_var -= w * w
             self._cand_mean += w * b
+            if self._cov is not None:
+                self._cov -= np.outer(w[self._cov_rows], w)
         self._q = q + 1
         self._alpha_vec = None
 
@@ -199,12 +207,18 @@ class IncrementalGp:
 
     def candidate_covariance(self, rows: np.ndarray) -> np.ndarray:
         """(len(rows), m) latent posterior covariance between candidates ``rows`` and all
-        tracked candidates (the white noise is not in it): k(C_r, C) - V_r^T V, O(n r m)."""
+        tracked candidates (the white noise is not in it): k(C_r, C) - V_r^T V.
+
+        O(n r m) for a new set of rows; the last set's block is kept and updated on every
+        append (O(r m)), so asking again for the same rows costs a copy."""
         if self._C is None:
             raise ValueError("no candidate set is tracked")
         rows = np.asarray(rows, dtype=int)
-        V = np.concatenate([self._V0, self._W[: self._q]])
-        return self.kernel(self._C[rows], self._C) - V[:, rows].T @ V
+        if self._cov is None or not np.array_equal(rows, self._cov_rows):
+            V = np.concatenate([self._V0, self._W[: self._q]])
+            self._cov = self.kernel(self._C[rows], self._C) - V[:, rows].T @ V
+            self._cov_rows = rows.copy()
+        return self._cov.copy()
 
     def _weights(self) -> np.ndarray:
         """K^-1 y for all training rows (cached until the next append)."""
