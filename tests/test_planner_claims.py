@@ -177,3 +177,32 @@ def test_gp2_length_scale_floor_follows_the_probe_spacing():
     np.testing.assert_allclose(raised[:, 0], PROBE_SPACING_FRACTION * 20 * spacing)
     assert np.all(raised[:, 1] >= 2 * raised[:, 0])
     np.testing.assert_allclose(length_scale_bounds(cloud, probes[:1]), bounds)
+
+
+def test_ivr_integrates_over_points_spread_evenly_over_the_whole_cloud():
+    """The ivr rules' integration points are farthest-point samples of the whole cloud: every
+    cloud point lies within the sampling's last gap of one, and the set reaches the points no
+    probe may press (the rim and the sides), where the map is wanted too. The previous subset
+    (every k-th probeable index) had none of those, and left cloud points 33 mm from their
+    nearest integration point on this steak, against 14 mm."""
+    from scipy.spatial import cKDTree
+
+    from hardprobe.planning.planner import INTEGRATION_POINTS, farthest_points
+
+    steak = SyntheticSteak()
+    cloud = steak.sample(1500, noise=NOISE, seed=2)
+    rows = farthest_points(cloud, INTEGRATION_POINTS)
+    assert len(set(rows.tolist())) == INTEGRATION_POINTS
+    np.testing.assert_array_equal(rows, farthest_points(cloud, INTEGRATION_POINTS))
+    gap = cKDTree(cloud[rows]).query(cloud)[0]
+    last = cKDTree(cloud[rows[:-1]]).query(cloud[rows[-1]])[0]
+    assert gap.max() <= last + 1e-12
+    np.testing.assert_array_equal(np.sort(farthest_points(cloud[:5], 10)), np.arange(5))
+
+    planner = TwoLayerGpPlanner(cloud, num1=2, num2=2, strategy="hybrid_ivr", **OPTIONS)
+    probeable = planner.candidate_mask(2)
+    integration = planner._integration
+    assert np.any(~probeable[integration])
+    strided = np.flatnonzero(probeable)[:: np.count_nonzero(probeable) // INTEGRATION_POINTS]
+    worst = cKDTree(cloud[strided]).query(cloud)[0].max()
+    assert cKDTree(cloud[integration]).query(cloud)[0].max() < 0.5 * worst

@@ -86,7 +86,7 @@ from hardprobe.probing.records import MEASURED_STATUSES, ProbeResult, ProbeTarge
 #: GP backends: the fast exact engine and the plain scikit-learn reference.
 ENGINES = {"fast": IncrementalGp, "sklearn": SklearnGp}
 
-#: Size of the fixed subset of the phase-2 candidates the ``ivr`` rule integrates over.
+#: Size of the fixed subset of the cloud the ``ivr`` rules integrate the variance over.
 INTEGRATION_POINTS = 64
 
 #: Fewest top-surface points GP1 is willing to start from.
@@ -140,6 +140,18 @@ def _keep_off_the_edges(
         None if d is None or (d == "z-" and rim) or not ok else d
         for d, rim, ok in zip(directions, near_rim, keep, strict=True)
     ]
+
+
+def farthest_points(points: np.ndarray, k: int) -> np.ndarray:
+    """Indices of min(k, n) of the (n, 3) points, spread evenly in 3-D: farthest-point sampling
+    from the point nearest the centroid (deterministic; ties to the lowest index)."""
+    k = min(k, points.shape[0])
+    chosen = [int(np.argmin(np.linalg.norm(points - points.mean(axis=0), axis=1)))]
+    gap = np.linalg.norm(points - points[chosen[0]], axis=1)
+    for _ in range(k - 1):
+        chosen.append(int(np.argmax(gap)))
+        gap = np.minimum(gap, np.linalg.norm(points - points[chosen[-1]], axis=1))
+    return np.array(chosen, dtype=int)
 
 
 def surface_point(result: ProbeResult) -> np.ndarray | None:
@@ -340,8 +352,8 @@ class TwoLayerGpPlanner:
             kernel=hardness_kernel,
         )
         self._refined = RefinedCloud(self._cloud)
-        probeable = np.flatnonzero(self._ok2)
-        self._integration = probeable[:: max(1, probeable.size // INTEGRATION_POINTS)]
+        firsts = np.flatnonzero(self._first)
+        self._integration = firsts[farthest_points(self._cloud[firsts], INTEGRATION_POINTS)]
         top_rows = np.flatnonzero(self._top)
         self._e1_rows = top_rows[cKDTree(self._cloud[top_rows, :2]).query(self._e1)[1]]
         self._probed1 = np.zeros(self._e1.shape[0], dtype=bool)

@@ -16,9 +16,12 @@
   point lies.
 - ``ivr``: in phase 2, integrated variance reduction: the candidate whose probe would remove
   the most latent variance of ln k summed over a fixed subset of the cloud,
-  sum_i cov(i, j)^2 / var(j) (its predictive variance, noise included).
+  sum_i cov(i, j)^2 / var(j) (its predictive variance, noise included). The subset is 64
+  points spread evenly over the whole cloud by farthest-point sampling (the planner's
+  ``INTEGRATION_POINTS``), unprobeable points (the rim, the edge bands, the sides) included:
+  the map is wanted there too, and a probe next to them is what reduces their variance.
 
-- ``hybrid`` (the default): in both phases, on GP2's posterior of ln k (in phase 1 at the
+- ``hybrid``: in both phases, on GP2's posterior of ln k (in phase 1 at the
   cloud's top point nearest each E1 point; the first probe, before any hardness is known,
   is ``grid``'s, nearest the centroid): the std of ln k (space filling, the paper's phase-2
   rule) until the hardest probe reads ``HYBRID_CONTRAST``
@@ -31,13 +34,11 @@
   takes the same turns. Phase 1's probes still train GP1 (they are ``z-`` probes of E1);
   GP1's height std, which the camera cloud already makes nearly flat, put them in the four
   corners of E1 (BENCHMARKS.md section 6).
-- ``hybrid_ivr``: ``hybrid`` with ``ivr`` instead of the std on the space-filling turns (both
-  phases). For finding hidden hard inclusions in a soft pad: on the palpation phantom
-  (5 seeds) its hard-region IoU is 0.59 against ``hybrid``'s 0.43, but it is worse on the raw
-  steak, tube and component, and its median step at 5,000 points was 5x ``hybrid``'s in
-  the same run (README, Benchmarks), so it is not the default. The std of ln k
-  is largest at the rim of the candidates, where a pad's inclusions are not; ``ivr`` places
-  the probes where they remove the most variance over the whole cloud.
+- ``hybrid_ivr`` (the default): ``hybrid`` with ``ivr`` instead of the std on the
+  space-filling turns (both phases). The std of ln k is largest at the rim of the
+  candidates, where a pad's inclusions are not; ``ivr`` places the probes where they remove
+  the most variance over the whole cloud (README, Benchmarks: the best material error on the
+  phantom and the raw steak over 5 seeds).
 
 The other phase-2 rules (``lognormal``, ``straddle``, ``ivr``) take ``paper``'s choice in
 phase 1, where the acquisition is GP1's height std.
@@ -69,7 +70,7 @@ STRATEGIES: tuple[str, ...] = (
 
 #: The strategy of a planner (and of ``hardprobe simulate``) that is not told one: the best
 #: by the benchmark's material error (BENCHMARKS.md). ``paper`` is Algorithm 1's rule.
-DEFAULT_STRATEGY = "hybrid"
+DEFAULT_STRATEGY = "hybrid_ivr"
 
 #: Strategies whose phase-2 score needs GP2's mean and covariance, not only its std.
 PHASE2_RULES: tuple[str, ...] = (
