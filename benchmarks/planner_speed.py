@@ -15,7 +15,10 @@ only at sizes where its median phase-1 step is expected to finish within ``--ref
 seconds (cubic extrapolation from the previous size), and stops a session
 at the first step that exceeds it.
 
-Usage: ``python benchmarks/planner_speed.py [--sizes 1000 2000 5000 10000] [--strategy hybrid]``
+With several ``--strategy`` names each size runs every one in turn (same cloud, same run), one
+row each, so an old and a new rule are timed side by side under the same load.
+
+Usage: ``python benchmarks/planner_speed.py [--sizes 1000 2000 5000 10000] [--strategy hybrid ...]``
 """
 
 from __future__ import annotations
@@ -36,14 +39,16 @@ from hardprobe.planning.synthetic import SyntheticSteak
 NOISE = 0.002
 
 
-def run(cloud: np.ndarray, steak: SyntheticSteak, engine: str, args, limit: float) -> dict:
+def run(
+    cloud: np.ndarray, steak: SyntheticSteak, engine: str, strategy: str, args, limit: float
+) -> dict:
     """Time one session; stops early when a step exceeds ``limit`` seconds."""
     start = time.perf_counter()
     planner = TwoLayerGpPlanner(
         cloud,
         num1=args.num1,
         num2=args.num2,
-        strategy=args.strategy,
+        strategy=strategy,
         seed=0,
         engine=engine,
         direction_options={"facet_tolerance": 3 * NOISE},
@@ -95,7 +100,9 @@ def main() -> None:
     parser.add_argument("--num1", type=int, default=30)
     parser.add_argument("--num2", type=int, default=60)
     parser.add_argument("--ref-limit", type=float, default=60.0)
-    parser.add_argument("--strategy", default=DEFAULT_STRATEGY, choices=STRATEGIES)
+    parser.add_argument(
+        "--strategy", nargs="+", default=[DEFAULT_STRATEGY], choices=STRATEGIES, metavar="NAME"
+    )
     args = parser.parse_args()
     if args.num1 + args.num2 <= 60:
         parser.error("num1 + num2 must exceed 60 to time steps with 60 probes taken")
@@ -109,28 +116,35 @@ def main() -> None:
     )
     print(f"command: {' '.join([sys.executable, *sys.argv])}")
     print(
-        f"session: num1 = {args.num1}, num2 = {args.num2}, strategy {args.strategy}, "
+        f"session: num1 = {args.num1}, num2 = {args.num2}, strategy {' '.join(args.strategy)}, "
         f"synthetic steak, noise {NOISE} m"
     )
     header = (
-        f"{'cloud':>6} {'GP1 rows':>8} {'E1':>4} {'E2':>5} {'setup s':>7} | "
+        f"{'cloud':>6} {'strategy':>10} {'GP1 rows':>8} {'E1':>4} {'E2':>5} {'setup s':>7} | "
         f"{'fast ms: p1':>11} {'p2@60':>6} {'all':>6} | "
         f"{'ref ms: p1':>10} {'p2@60':>6} {'all':>6} | "
         f"{'ratio: p1':>9} {'p2@60':>6} {'all':>5} | {'catch-up ms fast/ref':>20}"
     )
     print(header)
     steak = SyntheticSteak()
-    run(steak.sample(300, noise=NOISE, seed=1), steak, "fast", args, limit=float("inf"))
+    warm_up = steak.sample(300, noise=NOISE, seed=1)
+    run(warm_up, steak, "fast", args.strategy[0], args, limit=float("inf"))
+    for strategy in args.strategy:
+        _sizes(steak, strategy, args)
+
+
+def _sizes(steak: SyntheticSteak, strategy: str, args) -> None:
+    """One row per size for ``strategy``."""
     previous: tuple[int, float] | None = None
     for n in args.sizes:
         cloud = steak.sample(n, noise=NOISE, seed=0)
-        fast = run(cloud, steak, "fast", args, limit=float("inf"))
+        fast = run(cloud, steak, "fast", strategy, args, limit=float("inf"))
         f = medians(fast, args.num1)
         estimate = None if previous is None else previous[1] * (n / previous[0]) ** 3
         if estimate is not None and estimate > args.ref_limit:
             ref, r = None, {"p1": float("nan"), "p2@60": float("nan"), "all": float("nan")}
         else:
-            ref = run(cloud, steak, "sklearn", args, limit=args.ref_limit)
+            ref = run(cloud, steak, "sklearn", strategy, args, limit=args.ref_limit)
             r = medians(ref, args.num1)
             previous = (n, r["p1"])
         ref_note = (
@@ -142,7 +156,8 @@ def main() -> None:
         )
         catch_up = "-" if ref is None else f"{1e3 * ref['catch_up']:.0f}"
         print(
-            f"{n:>6} {fast['top']:>8} {fast['e1']:>4} {fast['e2']:>5} {fast['setup']:>7.2f} | "
+            f"{n:>6} {strategy:>10} {fast['top']:>8} {fast['e1']:>4} {fast['e2']:>5} "
+            f"{fast['setup']:>7.2f} | "
             f"{1e3 * f['p1']:>11.2f} {1e3 * f['p2@60']:>6.2f} {1e3 * f['all']:>6.2f} | "
             f"{1e3 * r['p1']:>10.1f} {1e3 * r['p2@60']:>6.1f} {1e3 * r['all']:>6.1f} | "
             f"{r['p1'] / f['p1']:>9.0f} {r['p2@60'] / f['p2@60']:>6.0f} "
