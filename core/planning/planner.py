@@ -34,9 +34,10 @@ Decisions beyond the paper (each documented where it is implemented):
 - With ``num1 = 0`` (or no usable phase-1 probe) GP2 starts without data; its
   acquisition is flat, and the first phase-2 target is ``grid``'s (the candidate nearest
   the candidates' centroid, then the farthest from all probes) until a hardness is known.
-- The default ``hybrid`` picks phase 1's targets (still ``z-`` probes of E1 that train GP1)
-  by GP2's posterior at the cloud's top point nearest each E1 point, not by GP1's height
-  std (:mod:`hardprobe.planning.strategies`); ``paper`` keeps Algorithm 1's GP1 std.
+- The default ``hybrid_ivr`` (like ``hybrid``) picks phase 1's targets (still ``z-`` probes
+  of E1 that train GP1) by GP2's posterior at the cloud's top point nearest each E1 point,
+  not by GP1's height std (:mod:`hardprobe.planning.strategies`); ``paper`` keeps
+  Algorithm 1's GP1 std.
 - Exact duplicate rows of the cloud are kept in the map, but only their first occurrence
   is a candidate or a GP1 training row.
 
