@@ -37,8 +37,9 @@
 - ``hybrid_ivr`` (the default): ``hybrid`` with ``ivr`` instead of the std on the
   space-filling turns (both phases). The std of ln k is largest at the rim of the
   candidates, where a pad's inclusions are not; ``ivr`` places the probes where they remove
-  the most variance over the whole cloud (README, Benchmarks: the best material error on the
-  phantom and the raw steak over 5 seeds).
+  the most variance over the whole cloud (README, Benchmarks round 5, 5 seeds: the best
+  material error on the phantom, the component and the real raster; worse than ``hybrid`` on
+  the winding tube).
 
 The other phase-2 rules (``lognormal``, ``straddle``, ``ivr``) take ``paper``'s choice in
 phase 1, where the acquisition is GP1's height std.
