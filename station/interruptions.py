@@ -11,7 +11,9 @@ between ``AdvanceTo`` calls: a KeyboardInterrupt raised inside ``AdvanceTo`` (fr
 callback mid-step) leaves the simulator unable to advance again. The probe in progress then
 finishes and retracts (:func:`finish_current_probe`) and no new one starts. A second Ctrl-C
 raises KeyboardInterrupt at once; on the real cell the runner then halts the arm
-(``HardwareStation.halt``) before it writes the outputs.
+(``HardwareStation.halt``) before it writes the outputs. A second Ctrl-C that arrives once the
+probing is over, while the outputs are written, lets them be written, then halts and says
+"stopped" as well.
 """
 
 from __future__ import annotations
@@ -59,24 +61,33 @@ def fault_result(session: Session, context, fault: str) -> ProbeResult | None:
 
 @dc.dataclass
 class Interrupt:
-    """Whether Ctrl-C was pressed (once) during the run."""
+    """Ctrl-C during a run: ``requested`` by the first; once the runner is ``writing`` the
+    outputs, a second one only sets ``stopped_while_writing`` (the probing is over, and raising
+    there would lose the summary and the map; seen when a faster simulation finished the probe
+    before the second Ctrl-C of a test arrived)."""
 
     requested: bool = False
+    writing: bool = False
+    stopped_while_writing: bool = False
 
 
 @contextlib.contextmanager
 def deferred_interrupt(interrupt: Interrupt) -> Iterator[None]:
     """While open, a first SIGINT sets ``interrupt.requested`` and a second raises
-    KeyboardInterrupt; the previous handler is restored on exit. Outside the main thread
+    KeyboardInterrupt (or, while ``interrupt.writing``, sets ``interrupt.stopped_while_writing``);
+    the previous handler is restored on exit. Outside the main thread
     (where Python cannot set a handler) SIGINT keeps its handler."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def on_sigint(signum, frame) -> None:
-        if interrupt.requested:
+        if not interrupt.requested:
+            interrupt.requested = True
+        elif interrupt.writing:
+            interrupt.stopped_while_writing = True
+        else:
             raise KeyboardInterrupt
-        interrupt.requested = True
 
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:

@@ -63,6 +63,14 @@ class SessionOutcome:
     fault: str | None = None
 
 
+def _stop_now(session) -> None:
+    """The second Ctrl-C: on the real cell the arm halts (the sim has nothing to halt)."""
+    halt = getattr(session.station, "halt", None)
+    if halt is not None:
+        halt("Ctrl-C twice: stopped by the operator")
+    print("stopped", flush=True)
+
+
 class _Recorder:
     """The simulator monitor: logs each new probe result, draws it, ticks the progress bar;
     after Ctrl-C (``interrupt``) it ends the simulation on the first step with no probe in
@@ -253,29 +261,29 @@ def run_session(
                 )
         except KeyboardInterrupt:  # the second Ctrl-C: the real cell halts the arm now
             interrupted = True
-            halt = getattr(session.station, "halt", None)
-            if halt is not None:
-                halt("Ctrl-C twice: stopped by the operator")
-            print("stopped", flush=True)
+            _stop_now(session)
         finally:
             if bar is not None:
                 bar.close()
-    fault = fault or recorder.fault(context)
-    if fault:
-        result = fault_result(session, context, fault)
-        if result is not None:
-            recorder.log_result(result, context.get_time())
-    wall = time.perf_counter() - t0
-    if meshcat is not None and record:
-        meshcat.StopRecording()
-        meshcat.PublishRecording()
-        (out_dir / "meshcat.html").write_text(meshcat.StaticHtml())
-    completed = not interrupted and not fault and done_port.Eval(planner_context)[0] >= 0.5
-    ended = "completed" if completed else "fault" if fault else "interrupted"
-    segments = [*earlier, segment(start, context.get_time(), wall, records, ended)]
-    summary = write_outputs(
-        session, context, out_dir, records, object_name, config, segments, scenario=scenario
-    )
+        interrupt.writing = True
+        fault = fault or recorder.fault(context)
+        if fault:
+            result = fault_result(session, context, fault)
+            if result is not None:
+                recorder.log_result(result, context.get_time())
+        wall = time.perf_counter() - t0
+        if meshcat is not None and record:
+            meshcat.StopRecording()
+            meshcat.PublishRecording()
+            (out_dir / "meshcat.html").write_text(meshcat.StaticHtml())
+        completed = not interrupted and not fault and done_port.Eval(planner_context)[0] >= 0.5
+        ended = "completed" if completed else "fault" if fault else "interrupted"
+        segments = [*earlier, segment(start, context.get_time(), wall, records, ended)]
+        summary = write_outputs(
+            session, context, out_dir, records, object_name, config, segments, scenario=scenario
+        )
+        if interrupt.stopped_while_writing:
+            _stop_now(session)
     return SessionOutcome(
         out_dir,
         records,

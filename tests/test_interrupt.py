@@ -120,3 +120,24 @@ def test_a_second_ctrl_c_stops_at_once_and_keeps_the_completed_probes(tmp_path):
     assert "stopped" in stdout.splitlines()
     check_interrupted_folder(out, 1)
     assert f"hardprobe simulate --resume {out}" in stdout
+
+
+def test_a_second_ctrl_c_while_the_outputs_are_written_does_not_abort_them():
+    """The handler alone, real SIGINTs to this process: the second raises while probing, but
+    only sets a flag once the runner writes the outputs (a test's second Ctrl-C that came after
+    a fast probe had ended lost the summary and the map)."""
+    from hardprobe.station.interruptions import Interrupt, deferred_interrupt
+
+    probing = Interrupt()
+    with pytest.raises(KeyboardInterrupt), deferred_interrupt(probing):
+        os.kill(os.getpid(), signal.SIGINT)
+        assert probing.requested
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1.0)  # the handler runs at the next bytecode; this never ends normally
+    writing = Interrupt()
+    with deferred_interrupt(writing):
+        os.kill(os.getpid(), signal.SIGINT)
+        writing.writing = True
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.01)
+    assert writing.requested and writing.stopped_while_writing
