@@ -49,7 +49,8 @@ hardware:
     connect_timeout: 2.0
     # RTDE output rate requested from the controller (e-Series: 500 Hz).
     rtde_frequency: 500.0
-    # The controller timestamp may stand still this long before the data counts as stale (s).
+    # How late the controller's newest packet may be before the data counts as stale (s): its
+    # timestamp standing still or falling behind the host clock (hardware/ur_driver.py PacketLag).
     stale_timeout: 0.05
     # Controller-side RTDE input watchdog (Hz): if the host stops writing for 1/f s, the
     # controller stops the program and the arm. The stop of last resort on a dead link.

@@ -131,7 +131,8 @@ class RobotConfig(_Section):
     ``tcp`` is the ball centre in the flange frame (UR pose vector; the shipped offset bracket:
     70 mm off the flange axis, 80 mm out); ``payload_mass``/``payload_cog`` are the bracket,
     cell and stylus and their centre of mass (``models/stylus.sdf``). ``stale_timeout`` is how
-    long the controller timestamp may stand still before the data counts as stale.
+    late the controller's newest packet may be (its timestamp standing still or falling behind
+    the host clock) before the data counts as stale.
     ``watchdog_min_frequency`` configures the controller-side RTDE input watchdog: if the host
     stops writing for 1/f seconds, the controller stops the program and the arm (the stop of
     last resort on a dead link); the supervisor, which writes, must run faster.
@@ -143,7 +144,7 @@ class RobotConfig(_Section):
         "tcp": "the ball centre in the flange frame, UR pose [x, y, z, rx, ry, rz]",
         "payload_mass": "kg on the flange",
         "payload_cog": "the payload's centre of mass in the flange frame, m",
-        "stale_timeout": "s the controller timestamp may stand still",
+        "stale_timeout": "s the controller data may be late",
         "watchdog_min_frequency": "Hz of the controller's RTDE input watchdog",
         "max_joint_speed": "rad/s cap of servoJ targets",
         "stop_deceleration": "rad/s^2 of a commanded stop",

@@ -19,7 +19,9 @@ job is the device I/O and the safety loops, so the session's planning cannot sta
 
 from __future__ import annotations
 
+import collections
 import ipaddress
+import math
 import socket
 import struct
 import threading
@@ -144,6 +146,42 @@ def dashboard_stop(ip: str, timeout: float) -> bool:
         return False
 
 
+class PacketLag:
+    """How late the newest controller packet is (s), the measure of ``stale_data``.
+
+    Each packet's host-minus-controller clock offset (host ``time.monotonic()`` at the read
+    minus the controller's timestamp) is its link latency plus the clocks' difference; the
+    smallest offset of the last ``window`` s is the freshest packet's. The lag is the newest
+    offset above it: it grows at 1 s/s while the timestamp stands still and as fast as a backlog
+    builds while the timestamp advances late, up to what it fell behind within one ``window``
+    (a stream that falls behind at r s a second reads at most r ``window`` late). ``window`` is
+    long beside any stale timeout and short beside the clocks' drift (100 ppm is 1 ms in 10 s).
+    """
+
+    def __init__(self, window: float = 10.0) -> None:
+        self.window = window
+        self._offsets: collections.deque[tuple[float, float]] = collections.deque()
+        self._newest = math.inf
+
+    def update(self, now: float, timestamp: float) -> None:
+        """A packet of controller ``timestamp`` (s) read at host time ``now`` (s)."""
+        offset = now - timestamp
+        window = self._offsets
+        while window and window[-1][1] >= offset:
+            window.pop()
+        window.append((now, offset))
+        while window[0][0] < now - self.window:
+            window.popleft()
+        self._newest = timestamp
+
+    def lag(self, now: float) -> float:
+        """s the newest packet is behind the freshest of the window at host time ``now`` (s);
+        infinite before the first packet."""
+        if not self._offsets:
+            return math.inf
+        return now - self._newest - self._offsets[0][1]
+
+
 class UrDriver:
     """The UR5e as the station sees it: ``connect``, ``sample``, ``servo_j``, ``stop``, ``close``.
 
@@ -167,7 +205,7 @@ class UrDriver:
         self._control = None
         self._fault: FaultError | None = None
         self._sample: RobotSample | None = None
-        self._last_ts_change = 0.0
+        self._lag = PacketLag()
         self._last_target: np.ndarray | None = None
         self._last_servo_time = 0.0
         self._running = False
@@ -244,9 +282,8 @@ class UrDriver:
             safety_status_bits=int(r.getSafetyStatusBits()),
             runtime_state=runtime_state,
         )
-        if self._sample is None or sample.timestamp != self._sample.timestamp:
-            self._last_ts_change = now
         self._sample = sample
+        self._lag.update(now, sample.timestamp)
         return sample
 
     def _link_healthy(self) -> bool:
@@ -254,19 +291,19 @@ class UrDriver:
             self._receive is not None
             and self._receive.isConnected()
             and self._control.isConnected()
-            and time.monotonic() - self._last_ts_change <= self.config.stale_timeout
+            and self._lag.lag(time.monotonic()) <= self.config.stale_timeout
         )
 
     def _check(self, s: RobotSample) -> None:
         c = self.config
         if not (self._receive.isConnected() and self._control.isConnected()):
             raise FaultError("link_lost", f"the RTDE connection to {c.ip} is closed")
-        age = s.host_time - self._last_ts_change
-        if age > c.stale_timeout:
+        lag = self._lag.lag(s.host_time)
+        if lag > c.stale_timeout:
             raise FaultError(
                 "stale_data",
-                f"controller timestamp {s.timestamp:.3f} s has not advanced for {age * 1e3:.0f} ms"
-                f" (limit {c.stale_timeout * 1e3:.0f} ms): silent or stalled controller",
+                f"controller data (timestamp {s.timestamp:.3f} s) is {lag * 1e3:.0f} ms late"
+                f" (limit {c.stale_timeout * 1e3:.0f} ms): silent, stalled or lagging controller",
             )
         if s.safety_status_bits & SAFETY_BITS_EMERGENCY:
             raise FaultError("emergency_stop", "the robot is emergency stopped")

@@ -30,6 +30,7 @@ from hardprobe.hardware.faults import FaultError
 from hardprobe.hardware.ur_driver import (
     RUNTIME_PLAYING,
     SAFETY_BIT_PROTECTIVE,
+    PacketLag,
     UrDriver,
     probe_controller,
 )
@@ -131,6 +132,7 @@ def test_a_burst_of_servo_commands_cannot_outrun_the_joint_speed(fake, driver):
     ("kind", "fault_name"),
     [
         ("stale", "stale_data"),
+        ("lagging", "stale_data"),
         ("protective_stop", "protective_stop"),
         ("emergency_stop", "emergency_stop"),
     ],
@@ -138,10 +140,13 @@ def test_a_burst_of_servo_commands_cannot_outrun_the_joint_speed(fake, driver):
 def test_each_fault_halts_the_arm_within_100_ms_and_is_named(
     fake, driver, stalls, kind, fault_name
 ):
-    """Within 100 ms of the injection; stale data within the stale timeout + 50 ms."""
+    """Within 100 ms of the injection; stale data within the stale timeout + 50 ms, and data
+    that falls behind at 0.5 s a second (its timestamp never stands still for more than one
+    4 ms packet) once it is a stale timeout late, twice the timeout after the injection."""
     t0 = time.monotonic()
     delay, error = servo_and_inject(fake, driver, kind, Q0, PERIOD)
-    bound = driver.config.stale_timeout + 0.05 if kind == "stale" else 0.1
+    late = {"stale": 1.0, "lagging": 2.0}
+    bound = late[kind] * driver.config.stale_timeout + 0.05 if kind in late else 0.1
     assert delay < bound + stalls.worst(t0, time.monotonic())
     assert error is not None, f"the driver did not fault on {kind}"
     assert error.kind == fault_name and fault_name in str(error)
@@ -190,11 +195,37 @@ def test_a_protective_stop_arriving_mid_read_is_never_named_program_not_running(
     protective stop (seen once under load as ``program_not_running``, a torn read)."""
     driver = UrDriver(_robot("127.0.0.1", TIERS[0].values[0]))
     driver._receive = driver._control = _TornReceive(calls)
-    driver._last_ts_change = time.monotonic()
     try:
         driver._check(driver._read())
     except FaultError as fault:
         assert fault.kind == "protective_stop", fault
+
+
+def _lags(timestamps: np.ndarray, host: np.ndarray) -> np.ndarray:
+    lag = PacketLag()
+    out = []
+    for ts, now in zip(timestamps, host, strict=True):
+        lag.update(now, ts)
+        out.append(lag.lag(now))
+    return np.array(out)
+
+
+def test_the_packet_lag_absorbs_jitter_and_drift_and_sees_a_frozen_or_late_stream():
+    """250 reads a second for 60 s: 0-3 ms of link jitter and 200 ppm clock drift read under
+    3 ms late; a timestamp that freezes (or runs at half speed) at 110 s reads as late as it is
+    for the 10 s window, and then stays at the window's lateness (10 s, or 5 s)."""
+    rng = np.random.default_rng(0)
+    host = 100.0 + np.arange(15000) * 0.004
+    jitter = rng.uniform(0.0, 0.003, host.size)
+    fresh = 5.0 + (host - 100.0) * (1 + 2e-4) - jitter
+    assert PacketLag().lag(100.0) == np.inf
+    assert _lags(fresh, host).max() < 0.0031
+    since = np.clip(host - 110.0, 0.0, None)
+    within = (host >= 110.0) & (host < 120.0)
+    for rate in (1.0, 0.5):
+        late = _lags(host - 95.0 - rate * since, host)
+        np.testing.assert_allclose(late[within], rate * since[within], atol=1e-9)
+        np.testing.assert_allclose(late[host >= 120.0], rate * 10.0, atol=0.004)  # one read
 
 
 def test_a_requested_stop_halts_and_latches(fake, driver, stalls):

@@ -23,8 +23,10 @@ program when input int register 0 is not written for 1/min_frequency seconds.
 Control on stdin, one JSON object a line: ``{"cmd": "fault", "kind": K}`` with K in
 ``drop_link`` (close every socket and refuse connections), ``silent`` (sockets stay open,
 nothing is sent or read), ``protective_stop``, ``stale`` (timestamp and data freeze),
-``emergency_stop``, ``cell_silent``, ``over_force`` (the load cell reads ``force_n`` N more,
-default 20 N: something pushes the stylus); an optional ``"delay"`` (s) injects it that much
+``lagging`` (the packets from the injection on are sent at half speed, each one twice, so the
+timestamp keeps advancing while the data falls behind by 0.5 s a second), ``emergency_stop``,
+``cell_silent``, ``over_force`` (the load cell reads ``force_n`` N more, default 20 N: something
+pushes the stylus); an optional ``"delay"`` (s) injects it that much
 later (the ``fault`` event is stamped when it happens); ``{"cmd": "clear"}`` ends link faults;
 ``{"cmd": "state"}`` prints the state; ``{"cmd": "quit"}``.
 Events on stdout, one JSON object a line, stamped with ``time.monotonic()`` (system-wide on
@@ -485,6 +487,7 @@ class Server:
         self.host, self.ctrl = host, ctrl
         self.silent = False
         self.stale = False
+        self.lagging = False
         self.link_down = False
         self.sockets: list[socket.socket] = []
         self.listeners: list[socket.socket] = []
@@ -532,7 +535,7 @@ class Server:
             self.sockets = []
 
     def clear(self) -> None:
-        self.silent = self.stale = False
+        self.silent = self.stale = self.lagging = False
         if self.link_down:
             self.link_down = False
             self.listen()
@@ -636,6 +639,8 @@ class Server:
             # Ends with the connection: a client that paused (P) before closing is never sent to
             # again, so a send error alone would leave this loop running for the fake's life.
             next_t = time.monotonic()
+            backlog: list[dict] = []  # packets since a lagging fault, sent at half speed
+            sent = 0
             while not closed.is_set():
                 next_t += out["period"]
                 time.sleep(max(0.0, next_t - time.monotonic()))
@@ -649,6 +654,12 @@ class Server:
                     values = self.ctrl.stale_snapshot
                 else:
                     self.ctrl.stale_snapshot = None
+                if self.lagging:
+                    backlog.append(values)
+                    values = backlog[sent // 2]
+                    sent += 1
+                else:
+                    backlog, sent = [], 0
                 pairs = zip(out["names"], out["types"], strict=True)
                 row = [values.get(n, wire.zero(t)) for n, t in pairs]
                 body = out["struct"].pack(*wire.flatten(row))
@@ -738,6 +749,8 @@ def _inject(ctrl, server, cell, kind: str, msg: dict) -> None:
         server.silent = True
     elif kind == "stale":
         server.stale = True
+    elif kind == "lagging":
+        server.lagging = True
     elif kind == "protective_stop":
         ctrl.protective_stop("injected")
     elif kind == "emergency_stop":
