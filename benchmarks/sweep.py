@@ -42,6 +42,8 @@ SINGLE_THREAD = {
 }
 #: What to install for the Ray backend.
 RAY_EXTRA = "pip install -e '.[cluster]'"
+#: Starts of a local Ray before its startup timeout is an error (:class:`RayBackend`).
+RAY_STARTS = 3
 
 
 @dc.dataclass(frozen=True)
@@ -209,18 +211,37 @@ class RayBackend:
         self._ray = ray
         runtime_env = {"env_vars": dict(SINGLE_THREAD)}
         if address is None:
-            ray.init(
-                num_cpus=workers or os.cpu_count() or 1,
-                include_dashboard=False,
-                runtime_env=runtime_env,
-                configure_logging=False,
-                log_to_driver=False,
-            )
+            self._start_local(workers or os.cpu_count() or 1, runtime_env)
         else:
             ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = min(workers, cpus) if workers else cpus
         self._remote = ray.remote(num_cpus=1, max_retries=0)(_call)
+
+    def _start_local(self, cpus: int, runtime_env: dict) -> None:
+        """A local Ray of ``cpus`` CPUs. Ray gives its node a fixed 30 s to register
+        (``ray/_private/node.py``); on a busy machine that can pass (seen at load ~11 on 2
+        cores), so a start that timed out is tried again, :data:`RAY_STARTS` times in all."""
+        ray = self._ray
+        for attempt in range(1, RAY_STARTS + 1):
+            try:
+                ray.init(
+                    num_cpus=cpus,
+                    include_dashboard=False,
+                    runtime_env=runtime_env,
+                    configure_logging=False,
+                    log_to_driver=False,
+                )
+                return
+            except Exception as error:
+                if "timed out during startup" not in str(error) or attempt == RAY_STARTS:
+                    raise
+                ray.shutdown()
+                print(
+                    f"Ray's local node did not start in its 30 s (a busy machine?);"
+                    f" starting it again ({attempt + 1} of {RAY_STARTS})",
+                    file=sys.stderr,
+                )
 
     def share(self, value: Any) -> Any:
         """A handle a task argument can carry: ``value`` put once in Ray's object store."""

@@ -188,3 +188,38 @@ def test_bad_worker_counts_are_refused(tmp_path, capsys):
     assert exit_info.value.code == 2
     assert "--workers must be >= 1, got 0" in capsys.readouterr().err
     assert os.listdir(tmp_path) == []
+
+
+class _SlowRay:
+    """``ray`` whose local node misses Ray's 30 s startup timeout ``misses`` times."""
+
+    def __init__(self, misses: int) -> None:
+        self.misses, self.starts, self.shutdowns = misses, 0, 0
+
+    def init(self, **_):
+        self.starts += 1
+        if self.starts <= self.misses:
+            raise Exception("The current node timed out during startup. This could happen ...")
+
+    def shutdown(self):
+        self.shutdowns += 1
+
+    def cluster_resources(self):
+        return {"CPU": 2.0}
+
+    def remote(self, **_):
+        return lambda f: f
+
+
+@pytest.mark.parametrize("misses", [1, sweep.RAY_STARTS])
+def test_a_local_ray_that_starts_too_slowly_is_started_again(monkeypatch, capsys, misses):
+    ray = _SlowRay(misses)
+    monkeypatch.setitem(sys.modules, "ray", ray)
+    if misses < sweep.RAY_STARTS:
+        assert sweep.RayBackend(2).workers == 2
+        assert (ray.starts, ray.shutdowns) == (2, 1)
+        assert f"starting it again (2 of {sweep.RAY_STARTS})" in capsys.readouterr().err
+    else:
+        with pytest.raises(Exception, match="timed out during startup"):
+            sweep.RayBackend(2)
+        assert ray.starts == sweep.RAY_STARTS
