@@ -311,7 +311,9 @@ def test_a_child_that_stops_reading_cannot_block_the_parent(fake, cell):
 
 @pytest.mark.parametrize(("kind", "name"), [("drop_link", "link_lost"), ("silent", "stale_data")])
 def test_a_dead_link_halts_the_arm_within_100_ms_and_is_named(fake, cell, stalls, kind, name):
-    """A dropped link halts within 100 ms; a silent one within the stale timeout + 50 ms."""
+    """A dropped link halts within 100 ms (the arm stops at the last servoJ target, and the
+    controller's RTDE input watchdog, the stop of last resort, stops the program within its
+    period: nothing the host sends can arrive); a silent one within the stale timeout + 50 ms."""
     t0 = time.monotonic()
     delay, error = servo_and_inject(fake, cell, kind, Q0, PERIOD)
     stall = stalls.worst(t0, time.monotonic())
@@ -319,6 +321,12 @@ def test_a_dead_link_halts_the_arm_within_100_ms_and_is_named(fake, cell, stalls
     bound = 0.1 if kind == "drop_link" else cell.config.robot.stale_timeout + 0.05
     assert delay < bound + stall
     assert error is not None and cell.fault.kind == error.kind
+    if kind == "drop_link":
+        (injected,) = fake.named("fault")
+        period = 1.0 / cell.config.robot.watchdog_min_frequency
+        stopped = fake.wait_for("program_stopped", period + 1.0, after=injected["t"])
+        assert stopped["reason"] == "RTDE input watchdog", stopped
+        assert stopped["t"] - injected["t"] < period + 0.05 + stalls.worst(t0, time.monotonic())
     if kind == "drop_link" and error.kind == "cell_process_died":
         # ur_rtde's own reconnect thread raced a call on the dropped link and crashed the child
         # (docs/design.md §7): contained, the parent named it and halted the arm (asserted above).

@@ -41,12 +41,14 @@ def _assert_reaches(read, target, atol: float) -> None:
     np.testing.assert_allclose(read(), target, rtol=0.0, atol=atol)
 
 
-def _motion(fake, after: float) -> tuple[float, float]:
-    """When the fake's arm started and stopped moving after ``after`` (time.monotonic, stamped
-    by its real-time loop). The client's own round trip is not timed: under load its reader
-    thread adds ~0.1 s that no stall monitor sees (two busy loops beside the test)."""
-    start = fake.wait_for("moving", 5.0, after=after)["t"]
-    return start, fake.wait_for("halted", 5.0, after=start)["t"]
+def _motion_time(fake, after: float) -> float:
+    """How long (s) the fake's arm moved, first motion after ``after`` (time.monotonic) to its
+    halt, in the controller's own time (its cycles run, 2 ms each): the profile ur_rtde asked for,
+    not how late a busy machine ran the fake's loop (a 0.45 s moveL once spanned 0.58 s of
+    wall time with no stall seen by the StallMonitor) or the client's round trip."""
+    start = fake.wait_for("moving", 5.0, after=after)
+    end = fake.wait_for("halted", 5.0, after=start["t"])
+    return end["controller_t"] - start["controller_t"]
 
 
 @pytest.fixture
@@ -128,8 +130,7 @@ def test_control_interface_uploads_its_script_and_moves_at_the_commanded_speed(
         assert c.moveJ(target, 0.5, 1.0)
     _assert_reaches(r.getActualQ, target, atol=1e-9)
     # 0.2 rad with a = 1 rad/s^2 never reaches 0.5 rad/s: triangle, t = 2 sqrt(d / a)
-    start, end = _motion(fake, t0)
-    assert 0.9 * 2 * np.sqrt(0.2) < end - start < 1.1 * 2 * np.sqrt(0.2) + stalls.worst(start, end)
+    assert 0.9 * 2 * np.sqrt(0.2) < _motion_time(fake, t0) < 1.1 * 2 * np.sqrt(0.2)
 
 
 def test_tcp_payload_and_a_straight_movel(fake, clients, stalls):
@@ -148,8 +149,7 @@ def test_tcp_payload_and_a_straight_movel(fake, clients, stalls):
         assert c.moveL(list(target), 0.05, 1.0)
     _assert_reaches(r.getActualTCPPose, target, atol=1e-6)
     # 20 mm at 50 mm/s with 1 m/s^2 ramps: 0.4 s + 0.05 s
-    start, end = _motion(fake, t0)
-    assert 0.85 * 0.45 < end - start < 1.15 * 0.45 + stalls.worst(start, end)
+    assert 0.85 * 0.45 < _motion_time(fake, t0) < 1.15 * 0.45
 
 
 def test_servoj_follows_a_streamed_target_and_servostop_halts(fake, clients):

@@ -32,7 +32,8 @@ later (the ``fault`` event is stamped when it happens); ``{"cmd": "clear"}`` end
 Events on stdout, one JSON object a line, stamped with ``time.monotonic()`` (system-wide on
 Linux, so the test process can compare times): ``ready``, ``connected``, ``program_started``,
 ``program_stopped``, ``command``, ``dashboard``, ``moving``, ``halted``, ``watchdog``,
-``fault``, ``state``.
+``fault``, ``state``; ``moving`` and ``halted`` carry ``controller_t`` too, the controller's own
+clock (cycles run x 2 ms), which a busy machine that runs the loop late does not stretch.
 
 Length: ~820 lines because it is one faithful fake of three protocols (dashboard, script port,
 RTDE) and the program state they share; the RTDE wire format is :mod:`rtde_wire`.
@@ -56,6 +57,10 @@ import ur5e_kinematics as kin
 
 DT = 0.002  # controller cycle (s), e-Series 500 Hz
 JOINT_SPEED_LIMIT = np.pi  # rad/s, UR5e
+#: rad/s under which every joint counts as halted (``moving``/``halted`` events): a servoJ
+#: target that no new one follows is reached exponentially (time constant: its servo time), and
+#: from 1e-4 rad/s at 8 ms the rest of the way is 0.8 urad.
+STILL = 1e-4
 #: Ball centre in the flange frame (m): the offset bracket of models/stylus.sdf.
 STYLUS_BALL = np.array([0.07, 0.0, 0.08, 0.0, 0.0, 0.0])
 BALL_RADIUS = 0.0025
@@ -163,6 +168,8 @@ class Controller:
         self.async_wr_count = 0
         self.async_op_id = 0
         self.moving = False
+        #: Controller cycles run (each DT of the arm's motion, however late the loop ran it).
+        self.cycles = 0
         self.stale_snapshot = None
         self.block = block
         self.unlock_requests = 0
@@ -427,10 +434,12 @@ class Controller:
                 self.stop_program("RTDE input watchdog")
             self.script_tick()
             self._step_motion()
-            moving = bool(np.max(np.abs(self.qd)) > 1e-9)
+            self.cycles += 1
+            moving = bool(np.max(np.abs(self.qd)) > STILL)
             if moving != self.moving:
                 self.moving = moving
-                emit("moving" if moving else "halted", q=self.q, force=self.force_n())
+                event = "moving" if moving else "halted"
+                emit(event, q=self.q, force=self.force_n(), controller_t=self.cycles * DT)
 
     def _step_motion(self) -> None:
         m = self.motion
@@ -525,6 +534,10 @@ class Server:
     def drop_link(self) -> None:
         self.link_down = True
         for s in self.listeners:
+            # close() alone leaves a listener that a thread is blocked in accept() on listening
+            # (the call holds the socket): ur_rtde reconnected within 3 ms of a "drop".
+            with contextlib.suppress(OSError):
+                s.shutdown(socket.SHUT_RDWR)
             s.close()
         self.listeners = []
         with self.sock_lock:
