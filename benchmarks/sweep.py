@@ -155,7 +155,9 @@ def _call(fn: Callable[..., Any], *args: Any) -> tuple[bool, Any]:
 
 
 class ProcessBackend:
-    """``workers`` local processes (spawned, one thread each)."""
+    """``workers`` local processes (spawned, one thread each), kept from the first
+    :meth:`run` to :meth:`close`, so the runs of one sweep (truth sets, then jobs) pay the
+    workers' start (Python and the imports, seconds each) once."""
 
     name = "local processes"
 
@@ -163,35 +165,46 @@ class ProcessBackend:
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
 
     def share(self, value: Any) -> Any:
         """A handle a task argument can carry: the value itself (pickled per task)."""
         return value
 
+    def _executor(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            context = multiprocessing.get_context("spawn")
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=context)
+        return self._pool
+
     def run(self, tasks: list[Task]) -> Iterator[tuple[int, bool, Any]]:
         """(index into ``tasks``, ok, result or error) as the tasks finish."""
-        context = multiprocessing.get_context("spawn")
-        with (
-            _environment(SINGLE_THREAD),
-            ProcessPoolExecutor(self.workers, mp_context=context) as pool,
-        ):
+        if not tasks:
+            return
+        pool = self._executor()
+        # Spawned workers start at a submit and take the environment of that moment.
+        with _environment(SINGLE_THREAD):
             futures = {pool.submit(_call, t.fn, *t.args): i for i, t in enumerate(tasks)}
-            pending = set(futures)
-            try:
-                while pending:
-                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        try:
-                            ok, value = future.result()
-                        except Exception as error:  # the worker process died
-                            ok, value = False, f"{type(error).__name__}: {error}"
-                        yield futures[future], ok, value
-            finally:
-                for future in pending:
-                    future.cancel()
+        pending = set(futures)
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    try:
+                        ok, value = future.result()
+                    except Exception as error:  # the worker process died
+                        ok, value = False, f"{type(error).__name__}: {error}"
+                        self.close()  # a broken pool runs nothing more: a new one next run
+                    yield futures[future], ok, value
+        finally:
+            for future in pending:
+                future.cancel()
 
     def close(self) -> None:
-        """Nothing to release: the pool ends with each :meth:`run`."""
+        """Ends the worker processes (after the tasks they are running)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
 
 class RayBackend:
