@@ -3,8 +3,8 @@ local Ray of two workers, an interrupted sweep resumes, a failed job is listed a
 others kept.
 
 The jobs are real: explorations (``benchmarks.run.explore``) on a tiny configuration (one
-object, two seeds, two strategies, 2 + 2 probes, a 40-point evaluation set) and one seed of
-simulated raw and cooked steak sessions (``benchmarks.run.session``, 2 + 2 probes).
+object, two seeds, two strategies, 1 + 1 probes, a 40-point evaluation set) and one seed of
+simulated raw and cooked steak sessions (``benchmarks.run.session``, 1 + 1 probes).
 """
 
 from __future__ import annotations
@@ -26,6 +26,8 @@ from benchmarks.exploration import Job
 
 ROOT = Path(__file__).resolve().parent.parent
 OBJECT, SEEDS, STRATEGIES = "cooked_steak", (0, 1), ("paper", "random")
+#: GP1 and GP2 probes of every job: one of each phase.
+NUM1, NUM2 = 1, 1
 #: One seed of simulated raw and cooked sessions beside the explorations.
 SESSIONS = ("--sessions", "1")
 
@@ -40,9 +42,9 @@ def tiny_argv(out: Path, cache: Path, *extra: str) -> list[str]:
         "--seeds",
         str(len(SEEDS)),
         "--num1",
-        "2",
+        str(NUM1),
         "--num2",
-        "2",
+        str(NUM2),
         "--spacing",
         "0.02",
         "--max-eval-points",
@@ -103,12 +105,13 @@ def test_one_worker_run_has_one_file_per_job(one_worker):
     for record in accuracy["records"]:
         assert set(record["strategies"]) == set(STRATEGIES)
         for s in STRATEGIES:
-            assert len(record["strategies"][s]["step_s"]) == 4
+            assert len(record["strategies"][s]["step_s"]) == NUM1 + NUM2
     (report,) = json.loads((one_worker / "results" / "raw_vs_cooked.json").read_text())["reports"]
-    assert report["seed"] == 0 and report["num_probes"] == [4, 4]
+    n = NUM1 + NUM2
+    assert report["seed"] == 0 and report["num_probes"] == [n, n]
     low, high = report["measured_interval"]
     assert 0 < low <= report["measured_ratio"] <= high and report["ideal_ratio"] > 0
-    assert "| 0 | 4, 4 |" in (one_worker / "BENCHMARKS.md").read_text()
+    assert f"| 0 | {n}, {n} |" in (one_worker / "BENCHMARKS.md").read_text()
 
 
 def test_two_ray_workers_write_the_same_files(one_worker, tmp_path, cache, monkeypatch):
@@ -124,7 +127,9 @@ def test_two_ray_workers_write_the_same_files(one_worker, tmp_path, cache, monke
 
 
 def test_an_interrupted_sweep_resumes(one_worker, tmp_path, cache):
-    """SIGINT (Ctrl-C) after the first of one seed's two jobs, then the same command."""
+    """SIGINT (Ctrl-C) after the first of one seed's two jobs, then the same command. The
+    SIGINT goes to the sweep's process group, as a terminal's Ctrl-C does: its worker stops
+    the second job too (sent to the driver alone, the worker finished that job first)."""
     argv = tiny_argv(tmp_path, cache, "--workers", "1", "--backend", "processes", "--seeds", "1")
     command = [sys.executable, "-m", "benchmarks.run", *argv]
     process = subprocess.Popen(
@@ -134,6 +139,7 @@ def test_an_interrupted_sweep_resumes(one_worker, tmp_path, cache):
         text=True,
         # Ctrl-C's default, even where this test runs with SIGINT ignored (a background job).
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        process_group=0,
     )
     jobs = tmp_path / "results" / "jobs"
     deadline = time.monotonic() + 600
@@ -141,7 +147,7 @@ def test_an_interrupted_sweep_resumes(one_worker, tmp_path, cache):
         assert process.poll() is None, process.stderr.read()
         assert time.monotonic() < deadline, "no job finished in 10 minutes"
         time.sleep(0.2)
-    process.send_signal(signal.SIGINT)
+    os.killpg(process.pid, signal.SIGINT)
     _, stderr = process.communicate(timeout=600)
     assert process.returncode == 130, stderr
     assert "the same command goes on from them" in stderr
@@ -158,11 +164,16 @@ def test_an_interrupted_sweep_resumes(one_worker, tmp_path, cache):
 def test_a_failed_job_is_listed_and_the_others_kept(tmp_path, cache):
     truth = run._truth(OBJECT, {"spacing": 0.02}, cache, 40)
     tasks = [
-        sweep.Task("good", run.explore, (Job(OBJECT, 0, ("paper",), 2, 2, cache), truth)),
-        sweep.Task("bad", run.explore, (Job("no_such_object", 0, ("paper",), 2, 2, cache), truth)),
+        sweep.Task("good", run.explore, (Job(OBJECT, 0, ("paper",), NUM1, NUM2, cache), truth)),
+        sweep.Task(
+            "bad", run.explore, (Job("no_such_object", 0, ("paper",), NUM1, NUM2, cache), truth)
+        ),
     ]
     backend = sweep.ProcessBackend(1)
-    outcome = sweep.run_tasks(tasks, backend, sweep.ResultStore(tmp_path))
+    try:
+        outcome = sweep.run_tasks(tasks, backend, sweep.ResultStore(tmp_path))
+    finally:
+        backend.close()
     assert list(outcome.failed) == ["bad"]
     assert "no_such_object" in outcome.failed["bad"]
     assert outcome.results[0]["object"] == OBJECT and outcome.results[1] is None
