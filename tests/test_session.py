@@ -3,9 +3,12 @@ bad arguments, and a session killed with SIGKILL and resumed (issue 6)."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -14,6 +17,7 @@ import time
 import numpy as np
 import open3d as o3d
 import pytest
+from conftest import block_sdf
 
 from hardprobe.cli import main
 from hardprobe.map_ply import read_hardness_map_ply
@@ -55,17 +59,28 @@ def simulate_argv(block, out, num1: int, num2: int, *extra: str) -> list[str]:
     return ["simulate", "--object", str(block), *counts, "--out", str(out), "--no-progress", *extra]
 
 
+@pytest.fixture(scope="module")
+def user_session(tmp_path_factory):
+    """``hardprobe simulate`` (in this process) of a user-written block, 2 + 1 probes, seed 1:
+    (exit code, stdout, session folder). The fault test resumes a copy of its folder."""
+    root = tmp_path_factory.mktemp("user")
+    block = root / "user_block.sdf"
+    block.write_text(block_sdf(BLOCK, 300e3, "user_block"))
+    out = root / "session"
+    with contextlib.redirect_stdout(io.StringIO()) as stdout:
+        code = main(simulate_argv(block, out, 2, 1, "--seed", "1"))
+    return code, stdout.getvalue(), out
+
+
 @pytest.mark.slow
-def test_simulate_a_user_written_object(tmp_path, write_block, capsys):
-    block = write_block(size=BLOCK, modulus=300e3, name="user_block")
-    out = tmp_path / "session"
-    code = main(simulate_argv(block, out, 2, 2, "--seed", "1"))
+def test_simulate_a_user_written_object(user_session):
+    code, stdout, out = user_session
     assert code == 0
-    records = check_session_folder(out, 4)
+    records = check_session_folder(out, 3)
     ok = [r for r in records if r["status"] == "ok"]
     assert len(ok) >= 2
     # A uniform block: every probe away from its edges reads about the same hardness.
-    assert "outputs" in capsys.readouterr().out
+    assert "outputs" in stdout
 
 
 def test_bad_arguments_fail_with_one_line(tmp_path, capsys):
@@ -85,7 +100,7 @@ def test_bad_arguments_fail_with_one_line(tmp_path, capsys):
 def test_a_killed_session_resumes_to_the_same_totals(tmp_path, write_block):
     block = write_block(size=BLOCK, modulus=300e3, name="kill_block")
     out = tmp_path / "killed"
-    command = [sys.executable, "-m", "hardprobe.cli", *simulate_argv(block, out, 2, 2)]
+    command = [sys.executable, "-m", "hardprobe.cli", *simulate_argv(block, out, 2, 1)]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     log = out / "probes.jsonl"
     deadline = time.monotonic() + 300
@@ -102,31 +117,26 @@ def test_a_killed_session_resumes_to_the_same_totals(tmp_path, write_block):
         process.kill()
         process.wait(timeout=30)
     before = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
-    assert 2 <= len(before) < 4
-    resumed = subprocess.run(
-        [sys.executable, "-m", "hardprobe.cli", "simulate", "--resume", str(out), "--no-progress"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert resumed.returncode == 0, resumed.stderr
-    records = check_session_folder(out, 4)
+    assert len(before) == 2
+    # Resumed by the CLI in this process (only the killed run needs a process of its own).
+    assert main(["simulate", "--resume", str(out), "--no-progress"]) == 0
+    records = check_session_folder(out, 3)
     for old, new in zip(before, records, strict=False):
         assert old == new, "a completed probe was changed or re-probed"
 
 
 @pytest.mark.slow
-def test_resuming_after_a_fault_probes_the_faulted_target_again(tmp_path, write_block):
+def test_resuming_after_a_fault_probes_the_faulted_target_again(tmp_path, user_session):
     """A probe logged ``fault:<kind>`` (as the real cell logs the probe a fault interrupted) is
-    set aside into ``faults.jsonl`` on resume, and its target is probed again as the same index."""
-    block = write_block(size=BLOCK, modulus=300e3, name="fault_block")
+    set aside into ``faults.jsonl`` on resume, and its target is probed again as the same index
+    (here the last probe of the user-written block's session, in a copy of its folder)."""
     out = tmp_path / "faulted"
-    assert main(simulate_argv(block, out, 2, 0)) == 0
+    shutil.copytree(user_session[2], out)
     done = [json.loads(line) for line in (out / "probes.jsonl").read_text().splitlines()]
     # Edited by hand as the real cell would have written it: without the (now stale) checksum, as
     # an old log's line (a changed line with its old checksum is set aside as damaged).
     faulted = {
-        **{key: value for key, value in done[1].items() if key != CHECKSUM_KEY},
+        **{key: value for key, value in done[-1].items() if key != CHECKSUM_KEY},
         "status": "fault:link_lost",
         "contact_point": None,
         "displacement_mm": [],
@@ -134,10 +144,11 @@ def test_resuming_after_a_fault_probes_the_faulted_target_again(tmp_path, write_
         "hardness_n_per_mm": None,
         "fit_r2": None,
     }
-    (out / "probes.jsonl").write_text(json.dumps(done[0]) + "\n" + json.dumps(faulted) + "\n")
+    lines = [json.dumps(r) for r in done[:-1]] + [json.dumps(faulted)]
+    (out / "probes.jsonl").write_text("\n".join(lines) + "\n")
     assert main(["simulate", "--resume", str(out), "--no-progress"]) == 0
-    records = check_session_folder(out, 2)
-    assert records[0] == done[0]
-    assert records[1]["status"] == "ok" and records[1]["target"] == done[1]["target"]
+    records = check_session_folder(out, len(done))
+    assert records[:-1] == done[:-1]
+    assert records[-1]["status"] == "ok" and records[-1]["target"] == done[-1]["target"]
     set_aside = [json.loads(line) for line in (out / "faults.jsonl").read_text().splitlines()]
     assert [{k: v for k, v in r.items() if k != CHECKSUM_KEY} for r in set_aside] == [faulted]
