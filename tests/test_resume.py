@@ -19,17 +19,18 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pytest
 
+from hardprobe.cli import main
 from hardprobe.session_files import T0_NAME
 from hardprobe.station.resume import earlier_segments
 
-ARGV = ["simulate", "--num1", "2", "--num2", "3", "--seed", "0", "--no-progress"]
-#: The shortest session: its first probe is its last.
-ONE_PROBE = ["simulate", "--num1", "1", "--num2", "0", "--seed", "0", "--no-progress"]
+#: Two probes in each phase: a cut in phase 2 replays a phase-2 probe too.
+ARGV = ["simulate", "--num1", "2", "--num2", "2", "--seed", "0", "--no-progress"]
 HARDPROBE = [sys.executable, "-m", "hardprobe.cli"]
 PATIENCE = 900.0
 #: Relative tolerance of a resumed probe's hardness against the uninterrupted one's.
@@ -42,14 +43,31 @@ def _records(folder: Path) -> list[dict]:
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory) -> list[dict]:
-    """The records of an uninterrupted session."""
+def uninterrupted(tmp_path_factory) -> tuple[list[dict], float]:
+    """The records of an uninterrupted session, run by the CLI in this process (the
+    interrupted ones need processes of their own to be killed), and its wall time per probe
+    (s): the mean time between its logged probes, seen by a thread polling the log."""
     out = tmp_path_factory.mktemp("uninterrupted") / "session"
-    done = subprocess.run(
-        [*HARDPROBE, *ARGV, "--out", str(out)], capture_output=True, text=True, timeout=PATIENCE
-    )
-    assert done.returncode == 0, done.stderr
-    return _records(out)
+    log = out / "probes.jsonl"
+    logged: list[float] = []  # when each probe's line appeared (time.monotonic)
+    done = threading.Event()
+
+    def watch():
+        while not done.is_set():
+            lines = log.read_text().count("\n") if log.exists() else 0
+            logged.extend([time.monotonic()] * (lines - len(logged)))
+            time.sleep(0.02)
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    try:
+        assert main([*ARGV, "--out", str(out)]) == 0
+    finally:
+        done.set()
+        watcher.join(timeout=5)
+    records = _records(out)
+    assert len(logged) == len(records) >= 2
+    return records, (logged[-1] - logged[0]) / (len(logged) - 1)
 
 
 def interrupt_and_resume(
@@ -57,14 +75,13 @@ def interrupt_and_resume(
     sig: int,
     after: int,
     delay: float,
-    argv: list[str] = ARGV,
     written: str = "session.yaml",
 ) -> dict:
-    """Starts the session ``argv``, sends ``sig`` ``delay`` s after it logged ``after`` probes
+    """Starts the session ARGV, sends ``sig`` ``delay`` s after it logged ``after`` probes
     (0: after it wrote the file ``written``), resumes it; returns what happened."""
     out = folder / "session"
     process = subprocess.Popen(
-        [*HARDPROBE, *argv, "--out", str(out)],
+        [*HARDPROBE, *ARGV, "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -128,13 +145,15 @@ def check_same_session(run: dict, expected: list[dict]) -> None:
 
 def resumes_to_the_uninterrupted_session(folder: Path, uninterrupted, sig: int, seed: int):
     """``sig`` at a random moment (seeded by ``seed``): a random number of probes logged (for
-    SIGINT at least one, so the session is in its probing loop), then 0-8 s into the next one
-    (a probe takes 6-12 s here); then ``--resume``. The folder must end as the uninterrupted
-    session's."""
-    expected = uninterrupted
+    SIGINT at least one, so the session is in its probing loop), then a random fraction of the
+    uninterrupted session's wall time per probe into the next one (a fixed 0-8 s, from when a
+    probe took 6-12 s, put the SIGKILL 0.2 s before the end of the last probe once probes took
+    ~2.5 s, and would come after the end with a faster simulation); then ``--resume``. The
+    folder must end as the uninterrupted session's."""
+    expected, probe_wall = uninterrupted
     rng = random.Random(seed)
     after = rng.randrange(1 if sig == signal.SIGINT else 0, len(expected))
-    delay = rng.uniform(0.0, 8.0)
+    delay = rng.uniform(0.0, 1.0) * probe_wall
     run = interrupt_and_resume(folder, sig, after, delay)
     name = signal.Signals(sig).name
     print(
@@ -164,30 +183,16 @@ def test_five_sigints_at_random_moments(case, tmp_path, uninterrupted):
     resumes_to_the_uninterrupted_session(tmp_path, uninterrupted, signal.SIGINT, 2000 + case)
 
 
-@pytest.fixture(scope="module")
-def one_probe(tmp_path_factory) -> list[dict]:
-    """The records of an uninterrupted one-probe session (ONE_PROBE)."""
-    out = tmp_path_factory.mktemp("one_probe") / "session"
-    done = subprocess.run(
-        [*HARDPROBE, *ONE_PROBE, "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=PATIENCE,
-    )
-    assert done.returncode == 0, done.stderr
-    return _records(out)
-
-
 @pytest.mark.slow
 def test_a_session_killed_after_t0_before_its_first_probe_resumes_to_the_uninterrupted_one(
-    tmp_path, one_probe
+    tmp_path, uninterrupted
 ):
-    """SIGKILL the moment t0.npz exists (the probe takes seconds more): the resumed session
-    plans on the logged T0 from the same instants, so its probe is the uninterrupted one, and
-    summary.json counts the killed run."""
-    run = interrupt_and_resume(tmp_path, signal.SIGKILL, 0, 0.0, ONE_PROBE, T0_NAME)
+    """SIGKILL the moment t0.npz exists (the first probe takes seconds more): the resumed
+    session plans on the logged T0 from the same instants, so its probes are the uninterrupted
+    one's, and summary.json counts the killed run."""
+    run = interrupt_and_resume(tmp_path, signal.SIGKILL, 0, 0.0, written=T0_NAME)
     assert run["before"] == [], "the first probe was logged before the kill"
-    check_same_session(run, one_probe)
+    check_same_session(run, uninterrupted[0])
     killed, last = run["summary"]["segments"]
     assert (killed["ended"], killed["probes_done"], killed["wall_time_s"]) == ("killed", 0, None)
     assert last["start_s"] == killed["end_s"]
