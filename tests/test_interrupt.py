@@ -18,9 +18,12 @@ from pathlib import Path
 
 import pytest
 
+from hardprobe.cli import main
 from hardprobe.map_ply import read_hardness_map_ply
 
-NUM1, NUM2 = 2, 2
+#: Two GP1 probes and one GP2 probe: the SIGINT comes after the first, the probe then in
+#: progress finishes, and at least one is left for the resume.
+NUM1, NUM2 = 2, 1
 #: Generous bound (s) for any one wait: Drake's start plus a few probes on a busy machine.
 PATIENCE = 900.0
 HARDPROBE = [sys.executable, "-m", "hardprobe.cli"]
@@ -99,13 +102,8 @@ def test_ctrl_c_finishes_the_probe_writes_the_outputs_and_resumes(tmp_path):
     command = resume[resume.index("hardprobe ") :].split()
     assert command == ["hardprobe", "simulate", "--resume", str(out)]
 
-    resumed = subprocess.run(
-        [*HARDPROBE, *command[1:], "--no-progress"],
-        capture_output=True,
-        text=True,
-        timeout=2 * PATIENCE,
-    )
-    assert resumed.returncode == 0, resumed.stderr
+    # The printed command, run by the CLI in this process.
+    assert main([*command[1:], "--no-progress"]) == 0
     records = [json.loads(line) for line in lines(out / "probes.jsonl")]
     assert [r["index"] for r in records] == list(range(NUM1 + NUM2))
     assert records[: len(before)] == before, "a completed probe was changed or re-probed"
