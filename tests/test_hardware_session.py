@@ -6,6 +6,13 @@ World frame W (docs/design.md §2): the virtual block stands on the table at the
 x = -0.4 m, yawed by pi: p_B = (-(x + 0.4), -y, z)). The replayed cloud is the table around the
 block plus its top and four sides, in the camera frame C of X_WC = (0.5, 0, 0.45), no rotation.
 
+Protocol: the sessions run the shared probe protocol (the simulated cell's, docs/design.md §4),
+not cell.yaml's slower ``protocol:`` section, except one short exploration that runs the template
+as shipped. The section holds the speeds not yet verified on the arm, which none of these tests
+is about: the halts, the outputs, the hardness and the contact point are the same at either
+speed (the fake block is a spring), and at the section's speeds a probe took 7.8 s of real time
+instead of ~3.3 s. That the section slows the shared protocol is tested in test_hardware_config.
+
 Timing: two tiers (tests/fakes/harness.py). By default the TOLERANT timings (2 Hz controller
 watchdog, 0.5 s stale timeout and load-cell read timeout, 1 s force-sample age): this VM is
 frozen by its host's CPU quota for 100 ms at a time, several times a second when busy (a 1 ms
@@ -73,13 +80,19 @@ def _capture_points_W() -> np.ndarray:
 
 
 def _scenario_yaml(
-    host: str, cell_port: str, capture, force_limit: float = 9.0, timing: dict | None = None
+    host: str,
+    cell_port: str,
+    capture,
+    force_limit: float = 9.0,
+    timing: dict | None = None,
+    cell_protocol: bool = False,
 ) -> str:
-    """The template cell.yaml for the fake cell, in the TOLERANT tier unless ``timing``."""
+    """The template cell.yaml for the fake cell, in the TOLERANT tier unless ``timing``; with
+    the shared probe protocol unless ``cell_protocol`` (the module docstring says why)."""
     timings = TOLERANT if timing is None else timing
     return cell_yaml(
         host, cell_port, capture=capture, timings=timings, robot__connect_timeout=1.0,
-        force_watchdog__limit=force_limit,
+        force_watchdog__limit=force_limit, probe_protocol=None if cell_protocol else {},
     )  # fmt: skip
 
 
@@ -106,9 +119,12 @@ def cell(tmp_path, capture, timing):
     # The load cell over loopback TCP, not a pty (tests/fakes/fake_load_cell.py says why).
     fake = FakeController(block=block, load_cell="ascii", cell_transport="tcp")
 
-    def scenario(force_limit: float = 9.0):
+    def scenario(force_limit: float = 9.0, cell_protocol: bool = False):
         path = tmp_path / "cell.yaml"
-        path.write_text(_scenario_yaml(fake.host, fake.cell_port, capture, force_limit, timing))
+        text = _scenario_yaml(
+            fake.host, fake.cell_port, capture, force_limit, timing, cell_protocol
+        )
+        path.write_text(text)
         return path
 
     yield fake, scenario
@@ -145,14 +161,23 @@ def _one_line(err: str) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("meshcat", [[], ["--meshcat"]], ids=["", "meshcat"])
+@pytest.mark.parametrize(
+    ("meshcat", "cell_protocol"),
+    [([], True), (["--meshcat"], False)],
+    ids=["cell_protocol", "meshcat"],
+)
 def test_a_short_exploration_writes_the_simulated_session_outputs(
-    cell, stations, tmp_path, capsys, meshcat
+    cell, stations, tmp_path, capsys, meshcat, cell_protocol
 ):
+    """Once with the template's own ``protocol:`` section (the cell as shipped), once with
+    Meshcat and the shared protocol, as the other sessions here."""
     fake, scenario = cell
     out = tmp_path / "session"
     with time_limit(150):
-        code = _run(scenario(), out, "--num1", "2", "--num2", "1", "--yes", *meshcat)
+        code = _run(
+            scenario(cell_protocol=cell_protocol), out, "--num1", "2", "--num2", "1", "--yes",
+            *meshcat,
+        )  # fmt: skip
     assert code == 0, capsys.readouterr().err[-2000:]
     records = check_session_folder(out, 3)  # the same checks as a simulated session
     ok = [r for r in records if r["status"] == "ok"]

@@ -237,13 +237,17 @@ def servo_and_inject(fake, device, kind: str, q0, period: float) -> tuple[float,
 
 
 def cell_yaml(host: str, cell_port: str, *, protocol: str = "ascii", capture=None,
-              timings: dict | None = None, **settings) -> str:  # fmt: skip
+              timings: dict | None = None, probe_protocol: dict | None = None,
+              **settings) -> str:  # fmt: skip
     """The scenario text of a fake cell: the template hardware/cell.yaml with its blanks filled
     (``host``, ``cell_port``, :data:`X_WC`), the fake transmitter's sign (-1), ``capture`` as the
-    replayed cloud, then ``timings`` and ``settings`` ({"robot.stale_timeout": 0.1, ...};
-    keyword form ``robot__stale_timeout=0.1``) over it."""
+    replayed cloud, ``probe_protocol`` as its ``protocol:`` section (None: the template's), then
+    ``timings`` and ``settings`` ({"robot.stale_timeout": 0.1, ...}; keyword form
+    ``robot__stale_timeout=0.1``) over it."""
     tree = yaml.safe_load(CELL_YAML.read_text())
     hardware = tree["hardware"]
+    if probe_protocol is not None:
+        hardware["protocol"] = dict(probe_protocol)
     hardware["robot"]["ip"] = host
     hardware["load_cell"].update(port=cell_port, protocol=protocol, sign=-1.0)
     pose = list(X_WC)
