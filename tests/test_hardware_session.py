@@ -10,8 +10,9 @@ Protocol: the sessions run the shared probe protocol (the simulated cell's, docs
 not cell.yaml's slower ``protocol:`` section, except one short exploration that runs the template
 as shipped. The section holds the speeds not yet verified on the arm, which none of these tests
 is about: the halts, the outputs, the hardness and the contact point are the same at either
-speed (the fake block is a spring), and at the section's speeds a probe took 7.8 s of real time
-instead of ~3.3 s. That the section slows the shared protocol is tested in test_hardware_config.
+speed (the fake block is a spring), and at the section's speeds a probe takes 8.1 s of real time
+on the fake instead of 4.7 s (the 3-probe explorations here). That the section slows the shared
+protocol is tested in test_hardware_config.
 
 Timing: two tiers (tests/fakes/harness.py). By default the TOLERANT timings (2 Hz controller
 watchdog, 0.5 s stale timeout and load-cell read timeout, 1 s force-sample age): this VM is

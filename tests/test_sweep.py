@@ -3,8 +3,8 @@ local Ray of two workers, an interrupted sweep resumes, a failed job is listed a
 others kept.
 
 The jobs are real: explorations (``benchmarks.run.explore``) on a tiny configuration (one
-object, two seeds, two strategies, 1 + 1 probes, a 40-point evaluation set) and one seed of
-simulated raw and cooked steak sessions (``benchmarks.run.session``, 1 + 1 probes).
+object, two seeds, two strategies, 2 + 2 probes, a 40-point evaluation set) and one seed of
+simulated raw and cooked steak sessions (``benchmarks.run.session``, 2 + 2 probes).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from benchmarks.exploration import Job
 
 ROOT = Path(__file__).resolve().parent.parent
 OBJECT, SEEDS, STRATEGIES = "cooked_steak", (0, 1), ("paper", "random")
-#: GP1 and GP2 probes of every job: one of each phase.
-NUM1, NUM2 = 1, 1
+#: GP1 and GP2 probes of every job (a session's comparison needs 3 successful probes).
+NUM1, NUM2 = 2, 2
 #: One seed of simulated raw and cooked sessions beside the explorations.
 SESSIONS = ("--sessions", "1")
 
