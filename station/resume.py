@@ -93,11 +93,10 @@ def replay(
         camera_context = session.camera.GetMyMutableContextFromRoot(context)
         session.camera.set_cloud(camera_context, t0, captured=start > 0.0)
     if start > 0.0 and rate_hz is not None:
-        # StylusForceSensor's discrete state is [reading, sample index]; samples fall at k/rate.
+        # The load cell's samples fall at k / rate.
         sensor = session.station.GetSubsystemByName("stylus.force_sensor")
-        state = sensor.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0)
         samples = math.floor(start * rate_hz + 1e-6) + 1
-        state.SetAtIndex(1, float(samples))
+        sensor.set_sample_count(sensor.GetMyMutableContextFromRoot(context), samples)
 
 
 def probes_done(records: list[dict]) -> int:

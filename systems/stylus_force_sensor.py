@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 
 @dataclass
@@ -60,7 +60,8 @@ def noise_sample(seed: int, sample_index: int) -> float:
 
 class StylusForceSensor(LeafSystem):
     """Load-cell model. Inputs ``reaction_forces`` and ``body_poses`` (the plant's own
-    outputs); output ``force`` (1-vector, N). Discrete state: [reading, sample index]."""
+    outputs); output ``force`` (1-vector, N). Discrete state: group 0 the reading (N, also the
+    output, which Drake then copies without calling Python), group 1 the sample index."""
 
     def __init__(self, plant: MultibodyPlant, weld_joint_name: str, config: LoadCellConfig) -> None:
         super().__init__()
@@ -77,27 +78,31 @@ class StylusForceSensor(LeafSystem):
         self._poses = self.DeclareAbstractInputPort(
             "body_poses", plant.get_body_poses_output_port().Allocate()
         )
-        self._state = self.DeclareDiscreteState(2)
+        self._reading = self.DeclareDiscreteState(1)
+        self._index = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate_hz, 0.0, self._sample)
-        self.DeclareVectorOutputPort("force", 1, self._output)
+        self.DeclareStateOutputPort("force", self._reading)
 
     def ideal_force(self, context) -> float:
         """Compressive force along the stylus axis (N) with no cell imperfections: the z
         component of -f_contact_S, i.e. F_CJc_Jc.z + m (R_WS^T g_W).z."""
         F_CJc_Jc = self._reaction.Eval(context)[self._joint_index]
-        z_W = self._poses.Eval(context)[self._stylus_index].rotation().matrix()[:, 2]
+        z_W = self._poses.Eval(context)[self._stylus_index].rotation().col(2)
         return float(F_CJc_Jc.translational()[2] + self._stylus_mass * (z_W @ self._g_W))
+
+    def set_sample_count(self, context, count: int) -> None:
+        """Sets how many samples the cell in ``context`` has taken (its noise is indexed by it):
+        a simulation restarted at a later time continues the uninterrupted run's noise."""
+        context.get_mutable_discrete_state(self._index).SetAtIndex(0, float(count))
 
     def _sample(self, context, discrete_state) -> None:
         cfg = self._config
-        index = int(context.get_discrete_state(self._state).value()[1])
+        index = context.get_discrete_state(self._index).GetAtIndex(0)
         force = self.ideal_force(context)
         if cfg.noise_enabled:
             force += cfg.bias + cfg.noise_std * noise_sample(cfg.seed, index)
             if cfg.resolution > 0:
                 force = cfg.resolution * round(force / cfg.resolution)
         force = min(max(force, -cfg.capacity), cfg.capacity)
-        discrete_state.get_mutable_vector(self._state).SetFromVector([force, index + 1])
-
-    def _output(self, context, output: BasicVector) -> None:
-        output.SetAtIndex(0, context.get_discrete_state(self._state).value()[0])
+        discrete_state.get_mutable_vector(self._reading).SetAtIndex(0, force)
+        discrete_state.get_mutable_vector(self._index).SetAtIndex(0, index + 1.0)

@@ -59,3 +59,23 @@ def test_readings_are_bias_plus_noise_and_reproducible_by_seed():
     assert noise.std() == pytest.approx(config.noise_std, rel=0.2)
     # Quantised to the resolution.
     np.testing.assert_allclose(a / config.resolution, np.round(a / config.resolution), atol=1e-6)
+
+
+def test_a_restarted_cell_continues_the_noise_from_its_sample_count():
+    """set_sample_count (a resumed session): the next sample takes the noise of that index and
+    the count goes on from there; the force output is the reading in the state."""
+    scenario = load_scenario(data="depth_noise: {enabled: false}")
+    config = scenario.load_cell
+    station = make_station(scenario)
+    sensor = station.GetSubsystemByName("stylus.force_sensor")
+    simulator = Simulator(station)
+    context = simulator.get_mutable_context()
+    station.GetInputPort("ur5e.position").FixValue(context, scenario.arm.initial_q)
+    sensor_context = sensor.GetMyMutableContextFromRoot(context)
+    sensor.set_sample_count(sensor_context, 12345)
+    ideal = sensor.ideal_force(sensor_context)
+    simulator.AdvanceTo(1e-4)  # the sample at t = 0 only
+    expected = ideal + config.bias + config.noise_std * noise_sample(config.seed, 12345)
+    expected = config.resolution * round(expected / config.resolution)
+    assert station.GetOutputPort("stylus.force").Eval(context)[0] == pytest.approx(expected)
+    assert sensor_context.get_discrete_state(1).GetAtIndex(0) == 12346
