@@ -91,14 +91,15 @@ class _Recorder:
         self._raw_shown = False
         station = session.station
         self._q_port = station.GetOutputPort("ur5e.position_measured")
-        self._result_port = session.controller.GetOutputPort("probe_result")
+        self._controller_context = session.controller.GetMyContextFromRoot(context)
         self._fault_port = (
             station.GetOutputPort(FAULT_PORT) if station.HasOutputPort(FAULT_PORT) else None
         )
 
     def __call__(self, root_context) -> EventStatus:
-        controller = self._session.controller
-        result = self._result_port.Eval(controller.GetMyContextFromRoot(root_context))
+        # Called after every step (2 ms): the controller's state read directly (~3 us), and
+        # the monitor's context is the simulator's, the root ``context`` it was made with.
+        result = self._session.controller.last_result(self._controller_context)
         if isinstance(result, ProbeResult) and result.index not in self._logged:
             self.log_result(result, root_context.get_time())
         if self._view is not None:

@@ -58,7 +58,7 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from hardprobe.frames import BALL_RADIUS, direction_vector
 from hardprobe.models.cell import CellLayout
@@ -189,20 +189,26 @@ class ControllerState:
         return self
 
     def replace(self, **changes) -> ControllerState:
-        """This state with ``changes`` (fields by name): ``dataclasses.replace`` without its
-        ``__init__`` call over all 21 fields, which at 4-5 calls per 2 ms update cost ~5 % of
-        a session's CPU (issue 13). No field is derived or checked, so nothing is skipped."""
-        unknown = changes.keys() - self.__dict__.keys()
-        if unknown:
-            raise TypeError(f"ControllerState has no field {sorted(unknown)}")
-        new = object.__new__(ControllerState)
-        new.__dict__.update(self.__dict__)
-        new.__dict__.update(changes)
-        return new
+        """This state with ``changes`` (fields by name), by :func:`_replaced`."""
+        return _replaced(self, changes)
 
     def recorded(self, **changes) -> ControllerState:
         """This state with ``changes`` to its :class:`PressRecord`."""
-        return self.replace(record=dc.replace(self.record, **changes))
+        return _replaced(self, {"record": _replaced(self.record, changes)})
+
+
+def _replaced(value, changes: dict):
+    """The frozen dataclass ``value`` with ``changes`` (fields by name): ``dataclasses.replace``
+    without its ``__init__`` call over every field, which at several calls per 2 ms update cost
+    ~5 % of a session's CPU (issue 13). Neither state class derives or checks a field, so
+    nothing is skipped."""
+    unknown = changes.keys() - value.__dict__.keys()
+    if unknown:
+        raise TypeError(f"{type(value).__name__} has no field {sorted(unknown)}")
+    new = object.__new__(type(value))
+    new.__dict__.update(value.__dict__)
+    new.__dict__.update(changes)
+    return new
 
 
 def _aabb_key(aabb) -> tuple | None:
@@ -246,10 +252,13 @@ class ProbeController(LeafSystem):
         self._target_in = self.DeclareAbstractInputPort("target", AbstractValue.Make(None))
         self._cloud_in = self.DeclareAbstractInputPort("object_cloud", AbstractValue.Make(None))
         self._state = self.DeclareAbstractState(AbstractValue.Make(ControllerState(q_cmd=q0)))
+        # The command again as a discrete state, so that Drake computes the ``ur5e.position``
+        # output (read every period) without calling Python.
+        self._q_cmd = self.DeclareDiscreteState(q0)
         # Outputs read only the state: no direct feedthrough, so a station whose outputs
         # conservatively depend on ``ur5e.position`` (the hardware one) closes no algebraic loop.
         on_state = {self.abstract_state_ticket(self._state)}
-        self.DeclareVectorOutputPort("ur5e.position", 6, self._output_q, on_state)
+        self.DeclareStateOutputPort("ur5e.position", self._q_cmd)
         self.DeclareAbstractOutputPort(
             "probe_result", lambda: AbstractValue.Make(None), self._output_result, on_state
         )
@@ -259,6 +268,16 @@ class ProbeController(LeafSystem):
             self._output_status,
             on_state,
         )
+        self._neg_max_step = -self._max_step
+        self._handlers = {
+            "travel": self._travel,
+            "tare": self._tare,
+            "approach": self._approach,
+            "backoff": self._backoff,
+            "settle": self._settle,
+            "press": self._press,
+            "retract": self._retract,
+        }
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
 
@@ -276,6 +295,11 @@ class ProbeController(LeafSystem):
         """The controller's IK for the constructor's obstacle box (its own plant: table, arm,
         stylus, obstacle box)."""
         return self._ik
+
+    def last_result(self, context) -> ProbeResult | None:
+        """The last finished probe in ``context`` (the ``probe_result`` output's value, read
+        from the state without evaluating the port)."""
+        return self._read(context).result
 
     def interrupted_result(
         self, context, status: str, extra: dict | None = None
@@ -316,9 +340,6 @@ class ProbeController(LeafSystem):
     def _read(self, context) -> ControllerState:
         return context.get_abstract_state(self._state).get_value()
 
-    def _output_q(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self._read(context).q_cmd)
-
     def _output_result(self, context, output) -> None:
         output.set_value(self._read(context).result)
 
@@ -332,6 +353,7 @@ class ProbeController(LeafSystem):
         q = np.asarray(self._q_in.Eval(context), dtype=float).copy()
         new = self._read(context).replace(q_cmd=q)
         state.get_mutable_abstract_state(self._state).set_value(new)
+        state.get_mutable_discrete_state(self._q_cmd).SetFromVector(q)
 
     def _update(self, context, state) -> None:
         old = self._read(context)
@@ -340,9 +362,12 @@ class ProbeController(LeafSystem):
         force = float(self._force_in.Eval(context)[0])
         target = self._target_in.Eval(context)
         new = self._step(old, t, q_meas, force, target, context)
-        q_cmd = old.q_cmd + np.clip(new.q_cmd - old.q_cmd, -self._max_step, self._max_step)
-        new = new.replace(q_cmd=q_cmd)
-        state.get_mutable_abstract_state(self._state).set_value(new)
+        if new is old:
+            return
+        step = np.minimum(np.maximum(new.q_cmd - old.q_cmd, self._neg_max_step), self._max_step)
+        q_cmd = old.q_cmd + step
+        state.get_mutable_abstract_state(self._state).set_value(new.replace(q_cmd=q_cmd))
+        state.get_mutable_discrete_state(self._q_cmd).SetFromVector(q_cmd)
 
     def _step(self, s: ControllerState, t, q_meas, force, target, context) -> ControllerState:
         p = self._protocol
@@ -356,19 +381,11 @@ class ProbeController(LeafSystem):
             s = self._enter(s.replace(ending="timeout"), "retract", t)
         tared = force - s.record.tare
         if s.mode in ("approach", "settle", "press"):
-            s = s.recorded(force_max=max(s.record.force_max, tared))
+            if tared > s.record.force_max:
+                s = s.recorded(force_max=tared)
             if tared > p.force_limit_n:
                 return self._enter(s.replace(ending="overload"), "retract", t)
-        handler = {
-            "travel": self._travel,
-            "tare": self._tare,
-            "approach": self._approach,
-            "backoff": self._backoff,
-            "settle": self._settle,
-            "press": self._press,
-            "retract": self._retract,
-        }[s.mode]
-        return handler(s, t, q_meas, tared if s.mode != "tare" else force)
+        return self._handlers[s.mode](s, t, q_meas, tared if s.mode != "tare" else force)
 
     def _enter(self, s: ControllerState, mode: str, t: float) -> ControllerState:
         """Switches mode, booking the time spent in the previous one."""
@@ -401,11 +418,11 @@ class ProbeController(LeafSystem):
         travel = s.plan.travel
         elapsed = t - s.t_mode
         q_cmd = travel.position(elapsed)
-        still = s.q_meas_prev is not None and (
-            np.max(np.abs(q_meas - s.q_meas_prev)) < _SETTLED_RAD_S * self._period
-        )
-        near = np.max(np.abs(q_meas - travel.waypoints[-1])) < _ARRIVED_RAD
-        settled = s.settled + 1 if still and near and elapsed >= travel.duration else 0
+        settled = 0
+        if elapsed >= travel.duration and s.q_meas_prev is not None:
+            still = np.max(np.abs(q_meas - s.q_meas_prev)) < _SETTLED_RAD_S * self._period
+            if still and np.max(np.abs(q_meas - travel.waypoints[-1])) < _ARRIVED_RAD:
+                settled = s.settled + 1
         if settled >= _SETTLED_PERIODS or elapsed >= travel.duration + _ARRIVAL_GRACE_S:
             s = s.replace(q_cmd=q_cmd, s_cmd=0.0, v_cmd=0.0, q_meas_prev=None, settled=0)
             return self._enter(s, "tare", t)
@@ -432,7 +449,7 @@ class ProbeController(LeafSystem):
             if s.record.above >= p.debounce_samples:
                 contact = s.record.crossing + BALL_RADIUS * u
                 return self._enter(s.recorded(step=0, contact=contact), "settle", t)
-        else:
+        elif r.above or r.crossing is not None:
             s = s.recorded(above=0, crossing=None)
         slow_from = s.s_slow
         limit = s.plan.approach_limit
