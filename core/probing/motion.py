@@ -11,7 +11,7 @@ section 4).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -42,6 +42,13 @@ def trapezoid(t: float, distance: float, speed: float, accel: float) -> float:
     return done / distance
 
 
+def _leg_distances(waypoints) -> tuple[float, ...]:
+    """The largest joint move (rad) of each leg between consecutive ``waypoints``."""
+    return tuple(
+        float(np.max(np.abs(b - a))) for a, b in zip(waypoints[:-1], waypoints[1:], strict=True)
+    )
+
+
 @dataclass(frozen=True)
 class TravelPlan:
     """Rest-to-rest joint-space legs through ``waypoints`` (rad) with their durations (s)."""
@@ -50,15 +57,17 @@ class TravelPlan:
     durations: tuple[float, ...]
     speed: float
     accel: float
+    #: Each leg's largest joint move (rad), derived from the waypoints.
+    distances: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "distances", _leg_distances(self.waypoints))
 
     @classmethod
     def through(cls, waypoints, speed: float, accel: float) -> TravelPlan:
         """The plan through ``waypoints`` (rad), each leg timed by its largest joint move."""
         waypoints = tuple(np.asarray(q, dtype=float) for q in waypoints)
-        durations = tuple(
-            trapezoid_duration(float(np.max(np.abs(b - a))), speed, accel)
-            for a, b in zip(waypoints[:-1], waypoints[1:], strict=True)
-        )
+        durations = tuple(trapezoid_duration(d, speed, accel) for d in _leg_distances(waypoints))
         return cls(waypoints, durations, speed, accel)
 
     @property
@@ -67,13 +76,11 @@ class TravelPlan:
 
     def position(self, t: float) -> np.ndarray:
         """Joint positions t seconds after the start (clamped to the ends)."""
-        for start, end, duration in zip(
-            self.waypoints[:-1], self.waypoints[1:], self.durations, strict=True
+        for start, end, duration, distance in zip(
+            self.waypoints[:-1], self.waypoints[1:], self.durations, self.distances, strict=True
         ):
             if t <= duration:
-                return start + (end - start) * trapezoid(
-                    t, np.max(np.abs(end - start)), self.speed, self.accel
-                )
+                return start + (end - start) * trapezoid(t, distance, self.speed, self.accel)
             t -= duration
         return self.waypoints[-1].copy()
 
@@ -91,7 +98,7 @@ def line_step(
     step = accel * dt
     stoppable = 0.5 * step * (math.sqrt(1.0 + 8.0 * abs(remaining) / (step * dt)) - 1.0)
     wanted = math.copysign(min(speed, stoppable), remaining)
-    v = v + float(np.clip(wanted - v, -accel * dt, accel * dt))
+    v = v + min(max(wanted - v, -step), step)
     s_new = s + v * dt
     if (goal - s_new) * remaining <= 0.0:
         return goal, 0.0
