@@ -174,9 +174,15 @@ def plan_travel(
     leg to the safe height above the goal's standoff then down, or up from the start's first;
     each taken only when the stylus stays clear of the obstacle box along it
     (:func:`stylus_clear`). The last resort, as before the direct legs: up to the safe height
-    above the start, across, down to the standoff."""
+    above the start, across, down to the standoff. The direct leg is the shortest (a leg's time
+    grows concavely with its largest joint move), so the safe-height IK is solved only when the
+    direct leg is not clear."""
     q_start = np.asarray(q_start, dtype=float).copy()
     q_goal = np.asarray(q_goal, dtype=float)
+    speed, accel = protocol.joint_speed_rad_s, protocol.joint_accel_rad_s2
+    direct = TravelPlan.through([q_start, q_goal], speed, accel)
+    if stylus_clear(ik, direct) and _arm_clear(ik, direct):
+        return direct
     via: list[np.ndarray] = []
     X_start = ik.ball_pose(q_start)
     p_start = X_start.translation()
@@ -192,9 +198,7 @@ def plan_travel(
             q_via = ik.solve(point, axis, seed)
             if q_via is not None:
                 via.append(q_via)
-    speed, accel = protocol.joint_speed_rad_s, protocol.joint_accel_rad_s2
-    candidates = [TravelPlan.through([q_start, q_goal], speed, accel)]
-    candidates += [TravelPlan.through([q_start, q, q_goal], speed, accel) for q in via]
+    candidates = [TravelPlan.through([q_start, q, q_goal], speed, accel) for q in via]
     for plan in sorted(candidates, key=lambda p: p.duration):
         if stylus_clear(ik, plan) and _arm_clear(ik, plan):
             return plan
