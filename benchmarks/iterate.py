@@ -50,7 +50,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.iterate", description=__doc__)
     parser.add_argument("--objects", nargs="+", default=list(CATALOGUE), choices=list(CATALOGUE))
     parser.add_argument("--strategies", nargs="+", default=["paper", "random"], choices=STRATEGIES)
-    parser.add_argument("--seeds", type=int, default=2, help="seeds 0..N-1 (2)")
+    parser.add_argument("--seeds", type=int, default=2, help="N seeds (2)")
+    parser.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help="seeds FIRST..FIRST+N-1 (0), e.g. 5 for fresh ones",
+    )
     parser.add_argument("--num1", type=int, default=10)
     parser.add_argument("--num2", type=int, default=30)
     parser.add_argument("--spacing", type=float, default=0.006, help="evaluation-set spacing (m)")
@@ -65,6 +71,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error("--seeds must be >= 1")
+    if args.first_seed < 0:
+        parser.error("--first-seed must be >= 0")
     return args
 
 
@@ -108,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     records = []
     for name in args.objects:
         truth = evaluation_set(name, args.spacing, args.cache)
-        for seed in range(args.seeds):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             job = Job(name, seed, tuple(args.strategies), args.num1, args.num2, args.cache, options)
             record = run_job(job, truth)
             records.append(record)
@@ -119,7 +127,13 @@ def main(argv: list[str] | None = None) -> int:
     text = table(summary, args.strategies)
     if args.raster is not None:
         raster = raster_section(
-            args.raster, args.strategies, args.seeds, 5, 35, planner_options=dict(options)
+            args.raster,
+            args.strategies,
+            args.seeds,
+            5,
+            35,
+            planner_options=dict(options),
+            first_seed=args.first_seed,
         )
         text += "\n\n| raster | " + " | ".join(args.strategies) + " |\n|---|"
         text += "---|" * len(args.strategies) + "\n| NRMSE @40 (/ random) | "
@@ -143,8 +157,10 @@ def main(argv: list[str] | None = None) -> int:
         )
         date = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M")
         with args.markdown.open("a") as f:
-            f.write(f"### {args.label or command}\n\n`{command}` ({date} UTC, seeds 0..")
-            f.write(f"{args.seeds - 1}, load at start {load:.1f})\n\n{text}\n\n")
+            f.write(
+                f"### {args.label or command}\n\n`{command}` ({date} UTC, seeds {args.first_seed}.."
+            )
+            f.write(f"{args.first_seed + args.seeds - 1}, load at start {load:.1f})\n\n{text}\n\n")
     if args.out is not None:
         args.out.write_text(json.dumps({"summary": summary, "records": records}, default=str))
     return 0

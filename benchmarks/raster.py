@@ -107,11 +107,14 @@ def raster_section(
     num1: int,
     num2: int,
     planner_options: dict | None = None,
+    first_seed: int = 0,
 ) -> dict:
-    """Section 5: NRMSE curves per strategy over ``seeds`` seeds, and the headline numbers."""
+    """Section 5: NRMSE curves per strategy over ``seeds`` seeds from ``first_seed``, and the
+    headline numbers."""
     xy, reading = read_raster(path)
+    keys = range(first_seed, first_seed + seeds)
     curves = {
-        s: [run_raster(xy, reading, s, k, num1, num2, planner_options) for k in range(seeds)]
+        s: [run_raster(xy, reading, s, k, num1, num2, planner_options) for k in keys]
         for s in strategies
     }
     out: dict = {

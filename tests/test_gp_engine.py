@@ -169,3 +169,25 @@ def test_candidate_covariance_is_kept_up_to_date_across_appends():
         _assert_close(engine.candidate_covariance(rows), cov[rows] - 0.02 * np.eye(50)[rows])
     other = np.array([0, 49])
     _assert_close(engine.candidate_covariance(other), cov[other] - 0.02 * np.eye(50)[other])
+
+
+def test_candidate_covariance_without_keep_leaves_the_kept_block():
+    """``keep=False`` (hybrid_tivr's boundary rows, new every step) gives those rows' covariance
+    and leaves the kept block of the integration rows in place and up to date."""
+    rng = np.random.default_rng(9)
+    kernel = ConstantKernel(0.6) * RBF([0.3, 0.2, 0.5]) + WhiteKernel(0.02)
+    C = rng.uniform(-0.5, 0.5, (40, 3))
+    X = list(rng.uniform(-0.5, 0.5, (5, 3)))
+    y = list(rng.normal(size=5))
+    engine = IncrementalGp(kernel, np.array(X), np.array(y), candidates=C)
+    kept, other = np.array([1, 2, 30]), np.array([0, 5, 39])
+    engine.candidate_covariance(kept)
+    for step in range(3):
+        gpr = GaussianProcessRegressor(kernel, alpha=1e-10, optimizer=None).fit(np.array(X), y)
+        cov = gpr.predict(C, return_cov=True)[1] - 0.02 * np.eye(40)
+        _assert_close(engine.candidate_covariance(other, keep=False), cov[other])
+        assert np.array_equal(engine._cov_rows, kept)
+        _assert_close(engine.candidate_covariance(kept), cov[kept])
+        X.append(C[step])
+        y.append(float(rng.normal()))
+        engine.append_candidate(step, y[-1])

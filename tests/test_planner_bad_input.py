@@ -45,6 +45,9 @@ def test_bad_options_raise_clear_errors(kernel):
         (dict(strategy="best"), "unknown strategy"),
         (dict(engine="gpu"), "unknown engine"),
         (dict(stop_height_std=0.0), "stop_height_std"),
+        (dict(integration_points=0), "integration_points"),
+        (dict(integration_points=True), "integration_points"),
+        (dict(hardness_restarts=-1), "hardness_restarts"),
         (dict(directions=["z-"] * 3), "one entry per cloud point"),
         (dict(directions=["up"] * CLOUD.shape[0]), "unknown probe directions"),
     ):

@@ -116,6 +116,56 @@ def test_hybrid_alternates_space_filling_and_following_up_what_reads_harder():
         np.testing.assert_allclose(score(high, probes), straddle if turn else s)
 
 
+def test_hybrid_tivr_follows_up_by_variance_reduction_on_the_boundary():
+    """hybrid_tivr: hybrid_ivr's ivr score on the space-filling turns; on the boundary turns
+    the variance reduction over the BOUNDARY_POINTS cloud rows most likely on the other side of
+    the level (mean of base and hardest), each weighted by that probability."""
+    from scipy.stats import norm
+
+    from hardprobe.planning import strategies
+    from hardprobe.planning.strategies import HYBRID_EVERY, Posterior, phase2_score
+
+    rng = np.random.default_rng(3)
+    n = strategies.BOUNDARY_POINTS + 6
+    mu = rng.normal(-2.0, 1.0, n)
+    s = rng.uniform(0.1, 1.0, n)
+    a = rng.normal(size=(n, n))
+    cov = a @ a.T / n
+    base, high = -3.0, -1.0
+    asked = []
+
+    def covariance(rows, keep=True):
+        asked.append((rows, keep))
+        return cov[rows]
+
+    def score(probes, phase1_rows=None):
+        kw = {}
+        if phase1_rows is not None:
+            kw = dict(cloud_mean=mu, cloud_std=s)
+        posterior = Posterior(
+            mu if phase1_rows is None else mu[phase1_rows],
+            s if phase1_rows is None else s[phase1_rows],
+            -10.0,
+            covariance if phase1_rows is None else lambda r, keep=True: cov[r][:, phase1_rows],
+            np.arange(5),
+            base,
+            high,
+            probes,
+            **kw,
+        )
+        return phase2_score("hybrid_tivr", posterior)
+
+    wrong = norm.cdf(-np.abs(mu + 2.0) / s)
+    rows = np.sort(np.argsort(-wrong)[: strategies.BOUNDARY_POINTS])
+    expected = (wrong[rows, None] * cov[rows] ** 2).sum(axis=0) / s**2
+    turn = HYBRID_EVERY - 1
+    np.testing.assert_allclose(score(turn), expected)
+    assert asked[-1][1] is False and np.array_equal(asked[-1][0], rows)
+    np.testing.assert_allclose(score(turn + 1), (cov[:5] ** 2).sum(axis=0) / s**2)
+    cols = np.array([2, 7, 11])
+    np.testing.assert_allclose(score(turn, cols), expected[cols])
+
+
 def test_hybrid_ivr_fills_space_by_ivr_and_follows_up_like_hybrid():
     """hybrid_ivr: the ivr score where hybrid takes the std (before two materials are seen, and
     on the turns between the straddle turns), hybrid's straddle score on its turns."""

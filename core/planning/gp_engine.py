@@ -205,20 +205,24 @@ class IncrementalGp:
             raise ValueError("no candidate set is tracked")
         return self._cand_mean.copy(), np.sqrt(np.maximum(self._cand_var, 0.0))
 
-    def candidate_covariance(self, rows: np.ndarray) -> np.ndarray:
+    def candidate_covariance(self, rows: np.ndarray, keep: bool = True) -> np.ndarray:
         """(len(rows), m) latent posterior covariance between candidates ``rows`` and all
         tracked candidates (the white noise is not in it): k(C_r, C) - V_r^T V.
 
-        O(n r m) for a new set of rows; the last set's block is kept and updated on every
-        append (O(r m)), so asking again for the same rows costs a copy."""
+        O(n r m) for a new set of rows; with ``keep`` the last set's block is kept and updated
+        on every append (O(r m)), so asking again for the same rows costs a copy. Without it a
+        new set is computed and the kept block left as it is (for rows that change every step)."""
         if self._C is None:
             raise ValueError("no candidate set is tracked")
         rows = np.asarray(rows, dtype=int)
-        if self._cov is None or not np.array_equal(rows, self._cov_rows):
-            V = np.concatenate([self._V0, self._W[: self._q]])
-            self._cov = self.kernel(self._C[rows], self._C) - V[:, rows].T @ V
-            self._cov_rows = rows.copy()
-        return self._cov.copy()
+        if self._cov is not None and np.array_equal(rows, self._cov_rows):
+            return self._cov.copy()
+        V = np.concatenate([self._V0, self._W[: self._q]])
+        cov = self.kernel(self._C[rows], self._C) - V[:, rows].T @ V
+        if not keep:
+            return cov
+        self._cov, self._cov_rows = cov, rows.copy()
+        return cov.copy()
 
     def _weights(self) -> np.ndarray:
         """K^-1 y for all training rows (cached until the next append)."""

@@ -73,9 +73,10 @@ class SklearnGp:
         mean, std = self.predict(self._C)
         return mean, std
 
-    def candidate_covariance(self, rows: np.ndarray) -> np.ndarray:
+    def candidate_covariance(self, rows: np.ndarray, keep: bool = True) -> np.ndarray:
         """(len(rows), m) latent posterior covariance between candidates ``rows`` and all
-        tracked candidates, from the full posterior covariance of the refit."""
+        tracked candidates, from the full posterior covariance of the refit (``keep`` is the
+        fast engine's caching flag; nothing is kept here)."""
         if self._C is None:
             raise ValueError("no candidate set is tracked")
         rows = np.asarray(rows, dtype=int)

@@ -90,6 +90,9 @@ ENGINES = {"fast": IncrementalGp, "sklearn": SklearnGp}
 #: Size of the fixed subset of the cloud the ``ivr`` rules integrate the variance over.
 INTEGRATION_POINTS = 64
 
+#: Extra random starts of GP2's hyperparameter search per fit.
+HARDNESS_RESTARTS = 0
+
 #: Fewest top-surface points GP1 is willing to start from.
 MIN_TOP_POINTS = 3
 
@@ -231,6 +234,10 @@ class TwoLayerGpPlanner:
         engine: ``fast`` (exact incremental engine) or ``sklearn`` (reference refits).
         hardness_kernel: GP2's covariance, ``rbf`` (the paper's) or ``matern52``, both with
             per-axis length scales in the cloud's principal axes.
+        integration_points: size of the cloud subset the ``ivr`` rules integrate the
+            variance over (default ``INTEGRATION_POINTS``).
+        hardness_restarts: extra random starts of GP2's marginal-likelihood search per fit
+            (the best likelihood is kept).
     """
 
     def __init__(
@@ -258,8 +265,22 @@ class TwoLayerGpPlanner:
         xy_tolerance: float = 1e-4,
         engine: str = "fast",
         hardness_kernel: str = "rbf",
+        integration_points: int = INTEGRATION_POINTS,
+        hardness_restarts: int = HARDNESS_RESTARTS,
     ) -> None:
-        for name, value in (("num1", num1), ("num2", num2)):
+        if (
+            isinstance(integration_points, bool)
+            or not isinstance(integration_points, int | np.integer)
+            or integration_points < 1
+        ):
+            raise ValueError(
+                f"integration_points must be an integer >= 1, got {integration_points!r}"
+            )
+        for name, value in (
+            ("num1", num1),
+            ("num2", num2),
+            ("hardness_restarts", hardness_restarts),
+        ):
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
                 raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
         if num1 + num2 == 0:
@@ -349,12 +370,13 @@ class TwoLayerGpPlanner:
             self._cloud,
             relearn_every=relearn_every,
             seed=seed,
+            n_restarts=int(hardness_restarts),
             backend=backend,
             kernel=hardness_kernel,
         )
         self._refined = RefinedCloud(self._cloud)
         firsts = np.flatnonzero(self._first)
-        self._integration = firsts[farthest_points(self._cloud[firsts], INTEGRATION_POINTS)]
+        self._integration = firsts[farthest_points(self._cloud[firsts], int(integration_points))]
         top_rows = np.flatnonzero(self._top)
         self._e1_rows = top_rows[cKDTree(self._cloud[top_rows, :2]).query(self._e1)[1]]
         self._probed1 = np.zeros(self._e1.shape[0], dtype=bool)
@@ -450,7 +472,7 @@ class TwoLayerGpPlanner:
                     rows = self._e1_rows
                     mean2, std2, _ = self._gp2.candidate_mean_std()
                     std = std2[rows]
-                    posterior = self._posterior(mean2[rows], std, rows)
+                    posterior = self._posterior(mean2, std2, rows)
         else:
             std = latent = height_std = None
             if self._gp2.n_train:
@@ -484,22 +506,25 @@ class TwoLayerGpPlanner:
         return target, j
 
     def _posterior(self, mean: np.ndarray, std: np.ndarray, rows: np.ndarray | None) -> Posterior:
-        """GP2's posterior at the candidates (the cloud, or the cloud ``rows`` nearest E1)."""
+        """GP2's posterior at the candidates (the cloud, or the cloud ``rows`` nearest E1),
+        from its (n,) ``mean`` and ``std`` over the cloud."""
         low, high = self._gp2.probed_range()
 
-        def covariance(r: np.ndarray) -> np.ndarray:
-            cov = self._gp2.covariance(r)
+        def covariance(r: np.ndarray, keep: bool = True) -> np.ndarray:
+            cov = self._gp2.covariance(r, keep=keep)
             return cov if rows is None else cov[:, rows]
 
         return Posterior(
-            mean,
-            std,
+            mean if rows is None else mean[rows],
+            std if rows is None else std[rows],
             0.5 * (low + high),
             covariance,
             self._integration,
             base=self._gp2.probed_median(),
             high=high,
             probes=len(self._measurements),
+            cloud_mean=None if rows is None else mean,
+            cloud_std=None if rows is None else std,
         )
 
     def _surface_std(self, phase: int, j: int, point, direction: str, std) -> float | None:

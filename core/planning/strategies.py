@@ -34,6 +34,13 @@
   takes the same turns. Phase 1's probes still train GP1 (they are ``z-`` probes of E1);
   GP1's height std, which the camera cloud already makes nearly flat, put them in the four
   corners of E1 (BENCHMARKS.md section 6).
+- ``hybrid_tivr``: ``hybrid_ivr`` with the straddle turns replaced by targeted variance
+  reduction on the boundary (a SUR rule for level sets, after Picheny et al. 2010 and Bect et
+  al. 2012): ``ivr``'s sum over the ``BOUNDARY_POINTS`` cloud points most likely to lie on the
+  other side of the level than the map says, each weighted by that probability
+  Phi(-|mu - h| / s). It probes where a reading resolves the most of the boundary around it
+  (e.g. all sides of an inclusion after one hard probe), not only the single most uncertain
+  boundary point.
 - ``hybrid_ivr`` (the default): ``hybrid`` with ``ivr`` instead of the std on the
   space-filling turns (both phases). The std of ln k is largest at the rim of the
   candidates, where a pad's inclusions are not; ``ivr`` places the probes where they remove
@@ -56,6 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.special import ndtr
 
 STRATEGIES: tuple[str, ...] = (
     "paper",
@@ -67,6 +75,7 @@ STRATEGIES: tuple[str, ...] = (
     "ivr",
     "hybrid",
     "hybrid_ivr",
+    "hybrid_tivr",
 )
 
 #: The strategy of a planner (and of ``hardprobe simulate``) that is not told one: the best
@@ -80,11 +89,12 @@ PHASE2_RULES: tuple[str, ...] = (
     "ivr",
     "hybrid",
     "hybrid_ivr",
+    "hybrid_tivr",
 )
 
 #: Strategies that also pick phase 1's probes by GP2's posterior (at the cloud's top point
 #: nearest each E1 point), not by GP1's height std.
-HARDNESS_PHASE1: tuple[str, ...] = ("hybrid", "hybrid_ivr")
+HARDNESS_PHASE1: tuple[str, ...] = ("hybrid", "hybrid_ivr", "hybrid_tivr")
 
 #: Width (in std) of the straddle rule's confidence interval (Gotovos et al. 2013).
 STRADDLE_BETA_SQRT = 1.96
@@ -94,6 +104,9 @@ HYBRID_CONTRAST = float(np.log(1.5))
 
 #: ``hybrid`` takes the straddle rule on every HYBRID_EVERY-th probe once it sees two materials.
 HYBRID_EVERY = 2
+
+#: Cloud points ``hybrid_tivr``'s boundary turns sum the variance reduction over.
+BOUNDARY_POINTS = 64
 
 #: Relative tolerance under which two scores count as tied.
 TIE_RTOL = 1e-9
@@ -161,21 +174,47 @@ class Posterior:
         mean: (m,) mean of ln k (held to the probed range).
         std: (m,) predictive std of ln k (white noise included).
         level: the straddle rule's ln k level h.
-        covariance: callable rows -> (len(rows), m) latent covariance of ln k.
+        covariance: callable (rows, keep=True) -> (len(rows), m) latent covariance of ln k
+            between cloud rows and the candidates (``keep=False``: do not replace the block
+            the engine keeps up to date, the integration rows').
         integration_rows: candidates the ``ivr`` rule sums the variance over.
         base: median ln k probed (the base material), for ``hybrid``.
         high: largest ln k probed, for ``hybrid``.
         probes: targets answered so far (both phases), for ``hybrid``'s turn.
+        cloud_mean, cloud_std: (n,) mean and predictive std of ln k at every cloud row (the
+            rows ``covariance`` takes), for ``hybrid_tivr``; None when the candidates are the
+            cloud (then ``mean`` and ``std``).
     """
 
     mean: np.ndarray
     std: np.ndarray
     level: float
-    covariance: Callable[[np.ndarray], np.ndarray]
+    covariance: Callable[..., np.ndarray]
     integration_rows: np.ndarray
     base: float = 0.0
     high: float = 0.0
     probes: int = 0
+    cloud_mean: np.ndarray | None = None
+    cloud_std: np.ndarray | None = None
+
+
+def variance_reduction(cov: np.ndarray, s: np.ndarray, weights: np.ndarray | None = None):
+    """(m,) sum_i w_i cov(i, j)^2 / s_j^2: the latent variance at the rows of ``cov`` (r, m)
+    that a probe at candidate j (predictive std s_j) removes, each row weighted by w_i."""
+    sq = cov**2 if weights is None else weights[:, None] * cov**2
+    return sq.sum(axis=0) / np.maximum(s**2, 1e-300)
+
+
+def boundary_score(posterior: Posterior, level: float) -> np.ndarray:
+    """``hybrid_tivr``'s boundary turn: the variance reduction over the ``BOUNDARY_POINTS``
+    cloud rows with the largest probability Phi(-|mu - h| / s) of lying on the other side of
+    the level h than their mean, weighted by it."""
+    mu = posterior.mean if posterior.cloud_mean is None else posterior.cloud_mean
+    s = posterior.std if posterior.cloud_std is None else posterior.cloud_std
+    wrong = ndtr(-np.abs(mu - level) / np.maximum(s, 1e-12))
+    rows = np.sort(np.argsort(-wrong, kind="stable")[:BOUNDARY_POINTS])
+    cov = posterior.covariance(rows, keep=False)
+    return variance_reduction(cov, posterior.std, wrong[rows])
 
 
 def phase2_score(strategy: str, posterior: Posterior) -> np.ndarray:
@@ -185,14 +224,16 @@ def phase2_score(strategy: str, posterior: Posterior) -> np.ndarray:
         return np.exp(mu + 0.5 * s**2) * np.sqrt(np.expm1(s**2))
     if strategy == "straddle":
         return STRADDLE_BETA_SQRT * s - np.abs(mu - posterior.level)
-    if strategy in ("hybrid", "hybrid_ivr"):
+    if strategy in ("hybrid", "hybrid_ivr", "hybrid_tivr"):
         turn = posterior.probes % HYBRID_EVERY == HYBRID_EVERY - 1
+        level = 0.5 * (posterior.base + posterior.high)
         if posterior.high - posterior.base >= HYBRID_CONTRAST and turn:
-            return STRADDLE_BETA_SQRT * s - np.abs(mu - 0.5 * (posterior.base + posterior.high))
+            if strategy == "hybrid_tivr":
+                return boundary_score(posterior, level)
+            return STRADDLE_BETA_SQRT * s - np.abs(mu - level)
         return s if strategy == "hybrid" else phase2_score("ivr", posterior)
     if strategy == "ivr":
-        cov = posterior.covariance(posterior.integration_rows)
-        return np.einsum("ij,ij->j", cov, cov) / np.maximum(s**2, 1e-300)
+        return variance_reduction(posterior.covariance(posterior.integration_rows), s)
     raise ValueError(f"{strategy!r} is not a phase-2 rule; expected one of {PHASE2_RULES}")
 
 
