@@ -276,6 +276,11 @@ def test_raster_of_a_synthetic_inclusion(tmp_path):
     assert section["headline"]["paper"]["nrmse_at_end"] < 0.2 * flat
     assert section["headline"]["random"]["vs_random"] == pytest.approx(1.0)
     assert len(section["curves"]["paper"][0]) == 20
+    later = raster_section(path, ["paper"], 1, 5, 15, first_seed=1)
+    assert (
+        later["curves"]["paper"][0]
+        == raster_section(path, ["paper"], 2, 5, 15)["curves"]["paper"][1]
+    )
     bad = tmp_path / "bad.csv"
     bad.write_text("x_m,y_m,reading\n" + "0,0,-1\n" * 12)
     with pytest.raises(SystemExit, match="readings must be finite and > 0"):
@@ -311,6 +316,10 @@ def test_iterate_reads_planner_options_and_tabulates_the_headline(tmp_path):
     assert dict(args.option) == {"hardness_kernel": "matern52", "spacing": 0.004}
     with pytest.raises(SystemExit):
         iterate.parse_args(["--option", "no_equals_sign"])
+    assert iterate.parse_args([]).first_seed == 0
+    assert iterate.parse_args(["--first-seed", "5"]).first_seed == 5
+    with pytest.raises(SystemExit):
+        iterate.parse_args(["--first-seed", "-1"])
     falling = list(np.linspace(0.5, 0.1, 40))
     records = [_known_record(0, falling, [0.4] * 40), _known_record(1, falling, [0.2] * 40)]
     text = iterate.table(
