@@ -73,8 +73,11 @@ def test_a_restarted_cell_continues_the_noise_from_its_sample_count():
     station.GetInputPort("ur5e.position").FixValue(context, scenario.arm.initial_q)
     sensor_context = sensor.GetMyMutableContextFromRoot(context)
     sensor.set_sample_count(sensor_context, 12345)
-    ideal = sensor.ideal_force(sensor_context)
     simulator.AdvanceTo(1e-4)  # the sample at t = 0 only
+    # The stylus at rest in the air: no contact force, as the t = 0 sample read it. (Evaluated
+    # before AdvanceTo, ideal_force gave the stylus's weight, 0.098 N, which no sample reads.)
+    ideal = sensor.ideal_force(sensor_context)
+    assert abs(ideal) < 1e-4
     expected = ideal + config.bias + config.noise_std * noise_sample(config.seed, 12345)
     expected = config.resolution * round(expected / config.resolution)
     assert station.GetOutputPort("stylus.force").Eval(context)[0] == pytest.approx(expected)
