@@ -63,6 +63,12 @@ from hardprobe.session_files import read_probe_log
 
 #: Phases in the order the controller runs them.
 PHASES = ("travel", "tare", "approach", "press", "retract")
+#: The phase of each controller mode (the controller's own ``time_<phase>_s`` grouping).
+_PHASE_OF_MODE = {**{p: p for p in PHASES}, "settle": "press", "backoff": "approach"}
+#: Robot time (s) per ``AdvanceTo`` of ``probes``: its CPU is booked to the controller's mode
+#: at the chunk's start (20 controller periods, so a phase's CPU is within ~one chunk per
+#: change of mode).
+CPU_CHUNK_S = 0.04
 
 
 def read_session(folder: Path) -> dict:
@@ -201,6 +207,9 @@ class Setting:
     #: to it) and commands reach the joint servo without the joint
     #: speed limit.
     old_station: bool = True
+    #: Code of earlier rounds put back by name (:data:`LEGACY`), to compare a change that keeps
+    #: the numbers with the code before it in one run.
+    legacy: tuple[str, ...] = ()
 
 
 SETTINGS: dict[str, Setting] = {
@@ -308,6 +317,20 @@ SETTINGS: dict[str, Setting] = {
         via_travel=False,
         old_station=False,
     ),
+    "round3": Setting(
+        "new with the code before round 4 (the load cell's force computed on every sample)",
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
+        legacy=("sensor_every_sample",),
+    ),
+    "new_cmd4": Setting(
+        "new with a 4 ms command period (controller, interpolator, speed limit)",
+        "arm: {command_period: 0.004}\n",
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
+    ),
 }
 
 #: Fixed targets of ``probes`` on the raw steak (13 x 10.5 x 2.5 cm, lean 47 kPa, fat cap
@@ -351,6 +374,21 @@ def _patched(setting: Setting, stack: contextlib.ExitStack) -> None:
     if setting.old_station:
         stack.enter_context(mock.patch.object(sim_station, "_set_ball_mesh", _drake_sphere))
         stack.enter_context(mock.patch.object(sim_station, "_joint_speed_limits", _no_limits))
+    for name in setting.legacy:
+        owner, attribute, value = LEGACY[name]()
+        stack.enter_context(mock.patch.object(owner, attribute, value))
+
+
+def _sensor_every_sample():
+    """The load cell before round 4: the ideal force computed on every sample."""
+    from hardprobe.systems.stylus_force_sensor import StylusForceSensor
+
+    return StylusForceSensor, "sampled_force", StylusForceSensor.ideal_force
+
+
+#: Patches that put an earlier round's code back (``Setting.legacy``): name -> a function
+#: returning (owner, attribute, stand-in).
+LEGACY = {"sensor_every_sample": _sensor_every_sample}
 
 
 def _drake_sphere(plant, scene_graph, hint: float) -> None:
@@ -421,6 +459,8 @@ def _run_probes(setting: Setting, object_name: str, load_cell_noise: bool, targe
     setup_wall = time.perf_counter() - wall0
     wall0, cpu0, robot0 = time.perf_counter(), time.process_time(), context.get_time()
     results = []
+    status_port = controller.GetOutputPort("status")
+    phase_cpu: dict[str, float] = {}
     for index, (point, direction, *logged) in enumerate(targets):
         if logged:
             std = logged[0]
@@ -432,14 +472,18 @@ def _run_probes(setting: Setting, object_name: str, load_cell_noise: bool, targe
         controller.GetInputPort("target").FixValue(controller_context, target)
         result = None
         while result is None or result.index != index:
-            simulator.AdvanceTo(context.get_time() + 0.1)
-            result = controller.GetOutputPort("probe_result").Eval(controller_context)
+            phase = _PHASE_OF_MODE.get(status_port.Eval(controller_context).mode, "idle")
+            cpu = time.process_time()
+            simulator.AdvanceTo(context.get_time() + CPU_CHUNK_S)
+            phase_cpu[phase] = phase_cpu.get(phase, 0.0) + time.process_time() - cpu
+            result = controller.last_result(controller_context)
         results.append(result)
     return {
         "setup_wall_s": setup_wall,
         "wall_s": time.perf_counter() - wall0,
         "cpu_s": time.process_time() - cpu0,
         "robot_s": context.get_time() - robot0,
+        "phase_cpu_s": phase_cpu,
         "probes": [
             {
                 "status": r.status,
@@ -571,6 +615,8 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
             + " | ".join(f"{v:.2f}" for v in phases)
             + f" | {worst} |"
         )
+    if all("phase_cpu_s" in runs[name] for name in names):
+        print_phase_cpu(names, runs)
     print()
     print("Per-probe hardness (N/mm) and its difference from the first setting:")
     print("| probe | " + " | ".join(names) + " |")
@@ -593,6 +639,23 @@ def print_table(names: list[str], runs: dict[str, dict], started_load: str) -> N
                     text += f" ({100 * d:+.2f} %)"
             cells.append(text)
         print(f"| {i} | " + " | ".join(cells) + " |")
+
+
+def print_phase_cpu(names: list[str], runs: dict[str, dict]) -> None:
+    """CPU s and CPU s per robot s of each phase of ``probes`` runs (``idle``: the chunks that
+    start between probes, where each probe is planned)."""
+    print()
+    print("CPU s by phase (CPU s per robot s of the phase in brackets):")
+    print("| setting | " + " | ".join((*PHASES, "idle")) + " |")
+    print("|" + "---|" * (len(PHASES) + 2))
+    for name in names:
+        run = runs[name]
+        cells = []
+        for phase in (*PHASES, "idle"):
+            cpu = run["phase_cpu_s"].get(phase, 0.0)
+            robot = sum(p[f"time_{phase}_s"] for p in run["probes"]) if phase != "idle" else 0.0
+            cells.append(f"{cpu:.2f} ({cpu / robot:.2f})" if robot > 0 else f"{cpu:.2f}")
+        print(f"| {name} | " + " | ".join(cells) + " |")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,8 +14,9 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 
 @dataclass
@@ -78,6 +79,17 @@ class StylusForceSensor(LeafSystem):
         self._poses = self.DeclareAbstractInputPort(
             "body_poses", plant.get_body_poses_output_port().Allocate()
         )
+        # The ideal force as a cache entry of the two inputs: Drake recomputes it only when the
+        # plant's (sampled) outputs change, once per plant step, not on each 500 Hz sample (the
+        # inputs' conversion to Python lists is most of a sample's cost; issue 13).
+        self._ideal = self.DeclareCacheEntry(
+            "ideal_force",
+            ValueProducer(allocate=lambda: AbstractValue.Make(0.0), calc=self._calc_ideal),
+            {
+                self.input_port_ticket(self._reaction.get_index()),
+                self.input_port_ticket(self._poses.get_index()),
+            },
+        )
         self._reading = self.DeclareDiscreteState(1)
         self._index = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate_hz, 0.0, self._sample)
@@ -90,6 +102,14 @@ class StylusForceSensor(LeafSystem):
         z_W = self._poses.Eval(context)[self._stylus_index].rotation().col(2)
         return float(F_CJc_Jc.translational()[2] + self._stylus_mass * (z_W @ self._g_W))
 
+    def sampled_force(self, context) -> float:
+        """:meth:`ideal_force` (N) from its cache entry: computed once per change of the
+        plant's outputs."""
+        return self._ideal.Eval(context)
+
+    def _calc_ideal(self, context, value) -> None:
+        value.set_value(self.ideal_force(context))
+
     def set_sample_count(self, context, count: int) -> None:
         """Sets how many samples the cell in ``context`` has taken (its noise is indexed by it):
         a simulation restarted at a later time continues the uninterrupted run's noise."""
@@ -98,7 +118,7 @@ class StylusForceSensor(LeafSystem):
     def _sample(self, context, discrete_state) -> None:
         cfg = self._config
         index = context.get_discrete_state(self._index).GetAtIndex(0)
-        force = self.ideal_force(context)
+        force = self.sampled_force(context)
         if cfg.noise_enabled:
             force += cfg.bias + cfg.noise_std * noise_sample(cfg.seed, index)
             if cfg.resolution > 0:
