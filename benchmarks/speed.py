@@ -318,11 +318,19 @@ SETTINGS: dict[str, Setting] = {
         old_station=False,
     ),
     "round3": Setting(
-        "new with the code before round 4 (the load cell's force computed on every sample)",
+        "new with the code before round 4 (the load cell's force computed on every sample, "
+        "the arm's base and shoulder colliding with the table)",
         surface_std=SESSION_STDS,
         via_travel=False,
         old_station=False,
-        legacy=("sensor_every_sample",),
+        legacy=("sensor_every_sample", "base_on_table"),
+    ),
+    "new_table_contact": Setting(
+        "new with the arm's base and shoulder colliding with the table (as before round 4)",
+        surface_std=SESSION_STDS,
+        via_travel=False,
+        old_station=False,
+        legacy=("base_on_table",),
     ),
     "new_cmd4": Setting(
         "new with a 4 ms command period (controller, interpolator, speed limit)",
@@ -335,13 +343,15 @@ SETTINGS: dict[str, Setting] = {
 
 #: Fixed targets of ``probes`` on the raw steak (13 x 10.5 x 2.5 cm, lean 47 kPa, fat cap
 #: 25 kPa on its +y side): (p_WT m, direction), in this order. Lateral probes 18 mm up on the
-#: camera-side and the fat-side faces, top probes on lean and fat.
+#: camera-side and the fat-side faces, top probes on lean and fat, and last a top probe on the
+#: lean/fat seam (y = 32.5 mm), whose slope moves most with the cell's numbers (issue 13).
 PROBE_TARGETS: tuple[tuple[tuple[float, float, float], str], ...] = (
     ((0.065, -0.01, 0.018), "x-"),
     ((0.0, -0.01, 0.025), "z-"),
     ((-0.02, 0.0525, 0.018), "y-"),
     ((-0.04, -0.03, 0.025), "z-"),
     ((0.03, 0.042, 0.025), "z-"),
+    ((0.02, 0.0325, 0.025), "z-"),
 )
 
 
@@ -386,9 +396,20 @@ def _sensor_every_sample():
     return StylusForceSensor, "sampled_force", StylusForceSensor.ideal_force
 
 
+def _base_on_table():
+    """The station before round 4: the arm's base and shoulder collide with the table."""
+    from hardprobe.station import sim_station
+
+    return sim_station, "_filter_base_on_table", _no_filter
+
+
+def _no_filter(plant, scene_graph, arm) -> None:
+    """Stands in for ``_filter_base_on_table``: no filter."""
+
+
 #: Patches that put an earlier round's code back (``Setting.legacy``): name -> a function
 #: returning (owner, attribute, stand-in).
-LEGACY = {"sensor_every_sample": _sensor_every_sample}
+LEGACY = {"sensor_every_sample": _sensor_every_sample, "base_on_table": _base_on_table}
 
 
 def _drake_sphere(plant, scene_graph, hint: float) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
+    CollisionFilterDeclaration,
     MakeRenderEngineVtk,
     Meshcat,
     MeshcatVisualizer,
@@ -61,6 +62,7 @@ def make_sim_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Diag
     _set_ball_mesh(plant, scene_graph, scenario.ball_resolution_hint)
     set_arm_servo(plant, arm, scenario)
     plant.Finalize()
+    _filter_base_on_table(plant, scene_graph, arm)
     q0 = np.asarray(scenario.arm.initial_q, dtype=float)
     plant.SetDefaultPositions(arm, q0)
 
@@ -135,6 +137,19 @@ def _joint_speed_limits(plant: MultibodyPlant, arm) -> np.ndarray:
     upper = plant.GetVelocityUpperLimits()
     return np.array(
         [upper[plant.GetJointByName(name, arm).velocity_start()] for name in UR5E_JOINTS]
+    )
+
+
+def _filter_base_on_table(plant: MultibodyPlant, scene_graph, arm) -> None:
+    """Excludes the UR5e's base and shoulder (``base_link``, ``link_1``) from collision with the
+    table: link_1's housing cylinder ends on the table top (0 depth, 1e-10 N), which was a point
+    contact, and a contact constraint, in every plant step (issue 13)."""
+    base = plant.CollectRegisteredGeometries(
+        [plant.GetBodyByName(name, arm) for name in ("base_link", "link_1")]
+    )
+    table = plant.CollectRegisteredGeometries([plant.GetBodyByName("table")])
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeBetween(base, table)
     )
 
 
