@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Matern, WhiteKernel
 
 from hardprobe.planning.gp_engine import IncrementalGp
 from hardprobe.planning.gp_reference import SklearnGp
@@ -191,3 +191,53 @@ def test_candidate_covariance_without_keep_leaves_the_kept_block():
         X.append(C[step])
         y.append(float(rng.normal()))
         engine.append_candidate(step, y[-1])
+
+
+@pytest.mark.parametrize("matern", [False, True])
+def test_boundary_blocks_at_some_columns_reuse_kernel_rows_and_equal_the_full_block(matern):
+    """``keep=False`` with ``columns`` (hybrid_tivr's boundary rows, at the eligible
+    candidates): over appends, with row sets that share some rows with the previous one and
+    columns that shrink (kernel rows reused), grow (not reused) or are all, each block equals
+    the full block of the rows at those columns (the slow path, k(C_r, C) - V_r^T V from the
+    engine's V) to 1e-12 and scikit-learn's posterior covariance to RTOL; the reference
+    backend gives the same block."""
+    rng = np.random.default_rng(12)
+    base = Matern([0.3, 0.2, 0.5], nu=2.5) if matern else RBF([0.3, 0.2, 0.5])
+    kernel = ConstantKernel(0.6) * base + WhiteKernel(0.02)
+    m = 80
+    C = rng.uniform(-0.5, 0.5, (m, 3))
+    X, y = list(rng.uniform(-0.5, 0.5, (5, 3))), list(rng.normal(size=5))
+    engine = IncrementalGp(kernel, np.array(X), np.array(y), candidates=C)
+    reference = SklearnGp(kernel, np.array(X), np.array(y), candidates=C)
+    engine.candidate_covariance(np.array([1, 2, 30]))
+    rows = np.sort(rng.choice(m, 12, replace=False))
+    columns = np.arange(m)
+    reused = 0
+    for step in range(8):
+        keep_rows = rows[rng.random(rows.size) < 0.7]
+        rows = np.union1d(keep_rows, rng.choice(m, 12 - keep_rows.size, replace=False))
+        if step % 3 == 2:
+            columns = np.sort(rng.choice(m, 60, replace=False))
+        else:
+            columns = columns[rng.random(columns.size) < 0.9]
+        cached = engine._kernel_rows
+        if cached is not None and np.all(np.isin(columns, cached[1])):
+            reused += int(np.count_nonzero(np.isin(rows, cached[0])))
+        block = engine.candidate_covariance(rows, keep=False, columns=columns)
+        V = np.concatenate([engine._V0, engine._W[: engine._q]])
+        full = kernel(C[rows], C) - V[:, rows].T @ V
+        np.testing.assert_allclose(block, full[:, columns], rtol=1e-12, atol=1e-12)
+        gpr = GaussianProcessRegressor(kernel, alpha=1e-10, optimizer=None).fit(np.array(X), y)
+        cov = gpr.predict(C, return_cov=True)[1] - 0.02 * np.eye(m)
+        _assert_close(block, cov[np.ix_(rows, columns)])
+        _assert_close(reference.candidate_covariance(rows, keep=False, columns=columns), block)
+        np.testing.assert_allclose(
+            engine.candidate_covariance(rows, keep=False), full, rtol=1e-12, atol=1e-12
+        )
+        assert np.array_equal(engine._cov_rows, [1, 2, 30])
+        j = int(rng.integers(m))
+        X.append(C[j])
+        y.append(float(rng.normal()))
+        engine.append_candidate(j, y[-1])
+        reference.append_candidate(j, y[-1])
+    assert reused > 10

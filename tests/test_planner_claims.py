@@ -119,7 +119,8 @@ def test_hybrid_alternates_space_filling_and_following_up_what_reads_harder():
 def test_hybrid_tivr_follows_up_by_variance_reduction_on_the_boundary():
     """hybrid_tivr: hybrid_ivr's ivr score on the space-filling turns; on the boundary turns
     the variance reduction over the BOUNDARY_POINTS cloud rows most likely on the other side of
-    the level (mean of base and hardest), each weighted by that probability."""
+    the level (mean of base and hardest), each weighted by that probability; only the eligible
+    candidates are scored (the others -inf), in phase 1 at the E1 points' cloud rows."""
     from scipy.stats import norm
 
     from hardprobe.planning import strategies
@@ -134,11 +135,11 @@ def test_hybrid_tivr_follows_up_by_variance_reduction_on_the_boundary():
     base, high = -3.0, -1.0
     asked = []
 
-    def covariance(rows, keep=True):
+    def covariance(rows, keep=True, columns=None):
         asked.append((rows, keep))
-        return cov[rows]
+        return cov[rows] if columns is None else cov[rows][:, columns]
 
-    def score(probes, phase1_rows=None):
+    def score(probes, phase1_rows=None, eligible=None):
         kw = {}
         if phase1_rows is not None:
             kw = dict(cloud_mean=mu, cloud_std=s)
@@ -146,14 +147,18 @@ def test_hybrid_tivr_follows_up_by_variance_reduction_on_the_boundary():
             mu if phase1_rows is None else mu[phase1_rows],
             s if phase1_rows is None else s[phase1_rows],
             -10.0,
-            covariance if phase1_rows is None else lambda r, keep=True: cov[r][:, phase1_rows],
+            covariance
+            if phase1_rows is None
+            else lambda r, keep=True, columns=None: cov[r][
+                :, phase1_rows if columns is None else phase1_rows[columns]
+            ],
             np.arange(5),
             base,
             high,
             probes,
             **kw,
         )
-        return phase2_score("hybrid_tivr", posterior)
+        return phase2_score("hybrid_tivr", posterior, eligible)
 
     wrong = norm.cdf(-np.abs(mu + 2.0) / s)
     rows = np.sort(np.argsort(-wrong)[: strategies.BOUNDARY_POINTS])
@@ -164,6 +169,11 @@ def test_hybrid_tivr_follows_up_by_variance_reduction_on_the_boundary():
     np.testing.assert_allclose(score(turn + 1), (cov[:5] ** 2).sum(axis=0) / s**2)
     cols = np.array([2, 7, 11])
     np.testing.assert_allclose(score(turn, cols), expected[cols])
+    eligible = np.arange(n) % 3 == 0
+    only = score(turn, eligible=eligible)
+    np.testing.assert_allclose(only[eligible], expected[eligible])
+    assert np.all(only[~eligible] == -np.inf)
+    np.testing.assert_allclose(score(turn, cols, eligible[:3]), [expected[2], -np.inf, -np.inf])
 
 
 def test_hybrid_ivr_fills_space_by_ivr_and_follows_up_like_hybrid():

@@ -16,7 +16,14 @@ and variance at C. Appending a point costs:
 and variances update by subtracting the new row of V squared. The latent covariance between
 a fixed set of candidate rows R and all candidates, k(C_R, C) - V_R^T V, is computed once on
 request (O(n r m)) and then kept by subtracting w_R w^T for each new row w of V (O(r m)), so
-a rule that reads it every step (``ivr``) does not pay O(n r m) a step. The posterior equals
+a rule that reads it every step (``ivr``) does not pay O(n r m) a step. Rows that change every
+step (``hybrid_tivr``'s boundary) are computed afresh at the columns asked for only, and the
+kernel block k(C_R, C_cols) of the previous such request is reused for the rows the two share
+(the kernel is fixed for the engine's life): the kernel, not the product with V, is most of
+that block's cost. A kernel entry is the same arithmetic on the same operands whichever rows
+and columns are asked for, and so is each dot product of V_R^T V_cols up to how the BLAS
+blocks it (a hybrid_tivr session's boundary scores differ from the full block's by <= 9e-16
+relative, tests/test_planner_reference.py). The posterior equals
 scikit-learn's ``GaussianProcessRegressor(kernel, alpha=alpha, optimizer=None,
 normalize_y=False)`` fitted on the same rows: the predictive variance includes the
 kernel's white-noise level, as scikit-learn's does.
@@ -86,6 +93,7 @@ class IncrementalGp:
         self._C: np.ndarray | None = None
         self._cov_rows: np.ndarray | None = None
         self._cov: np.ndarray | None = None
+        self._kernel_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if candidates is not None:
             self._track(_as_points(candidates, self.dim, "candidates"))
 
@@ -125,6 +133,7 @@ class IncrementalGp:
 
     def _track(self, C: np.ndarray) -> None:
         self._C = C
+        self._kernel_rows = None
         self._V0 = self._solve0(self.kernel(self._X0, C))
         self._W = np.zeros((self._cap, C.shape[0]))
         self._cand_var = self.kernel.diag(C) - np.einsum("ij,ij->j", self._V0, self._V0)
@@ -134,7 +143,7 @@ class IncrementalGp:
         """Stop tracking the candidate set (frees its n x m block)."""
         self._C = None
         self._V0 = self._W = self._cand_var = self._cand_mean = None
-        self._cov_rows = self._cov = None
+        self._cov_rows = self._cov = self._kernel_rows = None
 
     def _grow(self) -> None:
         cap = max(16, 2 * self._cap)
@@ -205,24 +214,55 @@ class IncrementalGp:
             raise ValueError("no candidate set is tracked")
         return self._cand_mean.copy(), np.sqrt(np.maximum(self._cand_var, 0.0))
 
-    def candidate_covariance(self, rows: np.ndarray, keep: bool = True) -> np.ndarray:
-        """(len(rows), m) latent posterior covariance between candidates ``rows`` and all
-        tracked candidates (the white noise is not in it): k(C_r, C) - V_r^T V.
+    def candidate_covariance(
+        self, rows: np.ndarray, keep: bool = True, columns: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(len(rows), len(columns)) latent posterior covariance between candidates ``rows`` and
+        candidates ``columns`` (all tracked candidates when None); the white noise is not in
+        it: k(C_r, C_c) - V_r^T V_c.
 
-        O(n r m) for a new set of rows; with ``keep`` the last set's block is kept and updated
-        on every append (O(r m)), so asking again for the same rows costs a copy. Without it a
-        new set is computed and the kept block left as it is (for rows that change every step)."""
+        With ``keep`` the block of all columns is kept for the last set of rows and updated on
+        every append (O(r m)), so asking again for the same rows costs a copy; a new set costs
+        O(n r m). Without it (rows that change every step) the kept block is left as it is and
+        only the asked columns are computed, O(n r c), with the kernel evaluated only for the
+        rows the previous ``keep=False`` block lacks (:meth:`_kernel_block`)."""
         if self._C is None:
             raise ValueError("no candidate set is tracked")
         rows = np.asarray(rows, dtype=int)
+        cols = slice(None) if columns is None else np.asarray(columns, dtype=int)
         if self._cov is not None and np.array_equal(rows, self._cov_rows):
-            return self._cov.copy()
+            return self._cov[:, cols].copy()
         V = np.concatenate([self._V0, self._W[: self._q]])
-        cov = self.kernel(self._C[rows], self._C) - V[:, rows].T @ V
-        if not keep:
-            return cov
-        self._cov, self._cov_rows = cov, rows.copy()
-        return cov.copy()
+        if keep:
+            cov = self.kernel(self._C[rows], self._C) - V[:, rows].T @ V
+            self._cov, self._cov_rows = cov, rows.copy()
+            return cov[:, cols].copy()
+        if columns is None:
+            return self._kernel_block(rows, np.arange(self._C.shape[0])) - V[:, rows].T @ V
+        return self._kernel_block(rows, cols) - V[:, rows].T @ V[:, cols]
+
+    def _positions(self, index: np.ndarray) -> np.ndarray:
+        """(m,) position of each candidate in ``index``, -1 where it is not in it."""
+        at = np.full(self._C.shape[0], -1)
+        at[index] = np.arange(index.size)
+        return at
+
+    def _kernel_block(self, rows: np.ndarray, columns: np.ndarray) -> np.ndarray:
+        """k(C_rows, C_columns) (scaled units), copying the rows the previous call's block has
+        when its columns include these and evaluating the kernel for the others only."""
+        K = np.empty((rows.size, columns.size))
+        missing = np.ones(rows.size, dtype=bool)
+        if self._kernel_rows is not None:
+            old_rows, old_columns, old = self._kernel_rows
+            column_at = self._positions(old_columns)[columns]
+            if np.all(column_at >= 0):
+                row_at = self._positions(old_rows)[rows]
+                missing = row_at < 0
+                K[~missing] = old[np.ix_(row_at[~missing], column_at)]
+        if np.any(missing):
+            K[missing] = self.kernel(self._C[rows[missing]], self._C[columns])
+        self._kernel_rows = (rows.copy(), columns.copy(), K)
+        return K
 
     def _weights(self) -> np.ndarray:
         """K^-1 y for all training rows (cached until the next append)."""

@@ -73,19 +73,23 @@ class SklearnGp:
         mean, std = self.predict(self._C)
         return mean, std
 
-    def candidate_covariance(self, rows: np.ndarray, keep: bool = True) -> np.ndarray:
-        """(len(rows), m) latent posterior covariance between candidates ``rows`` and all
-        tracked candidates, from the full posterior covariance of the refit (``keep`` is the
-        fast engine's caching flag; nothing is kept here)."""
+    def candidate_covariance(
+        self, rows: np.ndarray, keep: bool = True, columns: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(len(rows), len(columns)) latent posterior covariance between candidates ``rows``
+        and candidates ``columns`` (all tracked candidates when None), from the full posterior
+        covariance of the refit (``keep`` is the fast engine's caching flag; nothing is kept
+        here)."""
         if self._C is None:
             raise ValueError("no candidate set is tracked")
         rows = np.asarray(rows, dtype=int)
-        prior = self.kernel(self._C[rows], self._C)
+        C = self._C if columns is None else self._C[np.asarray(columns, dtype=int)]
+        prior = self.kernel(self._C[rows], C)
         if not self._X:
             return prior
         X = np.array(self._X)
         K = self.kernel(X) + np.diag(self._alpha)
-        return prior - self.kernel(self._C[rows], X) @ np.linalg.solve(K, self.kernel(X, self._C))
+        return prior - self.kernel(self._C[rows], X) @ np.linalg.solve(K, self.kernel(X, C))
 
     def predict(
         self, Xq: np.ndarray, return_std: bool = True

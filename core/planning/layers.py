@@ -322,11 +322,14 @@ class HardnessLayer:
         latent = np.sqrt(np.maximum(std**2 - self.noise_var(), 0.0))
         return self._bounded(output.mean_back(mean)), output.std_back(std), output.std_back(latent)
 
-    def covariance(self, rows: np.ndarray, keep: bool = True) -> np.ndarray:
-        """(len(rows), m) posterior covariance of ln k between candidates ``rows`` and all of E2
-        (latent, natural-log units squared); ``keep=False`` leaves the engine's kept block."""
+    def covariance(
+        self, rows: np.ndarray, keep: bool = True, columns: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(len(rows), len(columns)) posterior covariance of ln k between candidates ``rows``
+        and candidates ``columns`` of E2 (all of E2 when None; latent, natural-log units
+        squared); ``keep=False`` leaves the engine's kept block."""
         output, gp = self._gp()
-        return gp.candidate_covariance(rows, keep=keep) * output.scale**2
+        return gp.candidate_covariance(rows, keep=keep, columns=columns) * output.scale**2
 
     def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Log-hardness mean (held to the probed range) and predictive std at (m, 3) points."""

@@ -510,9 +510,12 @@ class TwoLayerGpPlanner:
         from its (n,) ``mean`` and ``std`` over the cloud."""
         low, high = self._gp2.probed_range()
 
-        def covariance(r: np.ndarray, keep: bool = True) -> np.ndarray:
-            cov = self._gp2.covariance(r, keep=keep)
-            return cov if rows is None else cov[:, rows]
+        def covariance(
+            r: np.ndarray, keep: bool = True, columns: np.ndarray | None = None
+        ) -> np.ndarray:
+            if rows is not None:
+                columns = rows if columns is None else rows[columns]
+            return self._gp2.covariance(r, keep=keep, columns=columns)
 
         return Posterior(
             mean if rows is None else mean[rows],

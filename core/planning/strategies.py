@@ -174,9 +174,10 @@ class Posterior:
         mean: (m,) mean of ln k (held to the probed range).
         std: (m,) predictive std of ln k (white noise included).
         level: the straddle rule's ln k level h.
-        covariance: callable (rows, keep=True) -> (len(rows), m) latent covariance of ln k
-            between cloud rows and the candidates (``keep=False``: do not replace the block
-            the engine keeps up to date, the integration rows').
+        covariance: callable (rows, keep=True, columns=None) -> (len(rows), len(columns))
+            latent covariance of ln k between cloud rows and the candidates ``columns`` (all m
+            when None; ``keep=False``: do not replace the block the engine keeps up to date,
+            the integration rows').
         integration_rows: candidates the ``ivr`` rule sums the variance over.
         base: median ln k probed (the base material), for ``hybrid``.
         high: largest ln k probed, for ``hybrid``.
@@ -205,20 +206,30 @@ def variance_reduction(cov: np.ndarray, s: np.ndarray, weights: np.ndarray | Non
     return sq.sum(axis=0) / np.maximum(s**2, 1e-300)
 
 
-def boundary_score(posterior: Posterior, level: float) -> np.ndarray:
+def boundary_score(
+    posterior: Posterior, level: float, eligible: np.ndarray | None = None
+) -> np.ndarray:
     """``hybrid_tivr``'s boundary turn: the variance reduction over the ``BOUNDARY_POINTS``
     cloud rows with the largest probability Phi(-|mu - h| / s) of lying on the other side of
-    the level h than their mean, weighted by it."""
+    the level h than their mean, weighted by it. Only the ``eligible`` candidates (all when
+    None) are scored, the others score -inf: their covariance block is not computed."""
     mu = posterior.mean if posterior.cloud_mean is None else posterior.cloud_mean
     s = posterior.std if posterior.cloud_std is None else posterior.cloud_std
     wrong = ndtr(-np.abs(mu - level) / np.maximum(s, 1e-12))
     rows = np.sort(np.argsort(-wrong, kind="stable")[:BOUNDARY_POINTS])
-    cov = posterior.covariance(rows, keep=False)
-    return variance_reduction(cov, posterior.std, wrong[rows])
+    m = posterior.std.shape[0]
+    columns = np.arange(m) if eligible is None else np.flatnonzero(eligible)
+    cov = posterior.covariance(rows, keep=False, columns=columns)
+    score = np.full(m, -np.inf)
+    score[columns] = variance_reduction(cov, posterior.std[columns], wrong[rows])
+    return score
 
 
-def phase2_score(strategy: str, posterior: Posterior) -> np.ndarray:
-    """(m,) score of a phase-2 rule (larger is better)."""
+def phase2_score(
+    strategy: str, posterior: Posterior, eligible: np.ndarray | None = None
+) -> np.ndarray:
+    """(m,) score of a phase-2 rule (larger is better); a rule may leave candidates outside
+    ``eligible`` (m,) bool unscored (-inf)."""
     mu, s = posterior.mean, posterior.std
     if strategy == "lognormal":
         return np.exp(mu + 0.5 * s**2) * np.sqrt(np.expm1(s**2))
@@ -229,7 +240,7 @@ def phase2_score(strategy: str, posterior: Posterior) -> np.ndarray:
         level = 0.5 * (posterior.base + posterior.high)
         if posterior.high - posterior.base >= HYBRID_CONTRAST and turn:
             if strategy == "hybrid_tivr":
-                return boundary_score(posterior, level)
+                return boundary_score(posterior, level, eligible)
             return STRADDLE_BETA_SQRT * s - np.abs(mu - level)
         return s if strategy == "hybrid" else phase2_score("ivr", posterior)
     if strategy == "ivr":
@@ -274,7 +285,7 @@ def pick(
     if strategy == "paper" or (strategy in PHASE2_RULES and posterior is None):
         return first_max(std, eligible)
     if strategy in PHASE2_RULES:
-        return first_max(phase2_score(strategy, posterior), eligible)
+        return first_max(phase2_score(strategy, posterior, eligible), eligible)
     if strategy == "travel":
         if previous is None:
             return first_max(std, eligible)
