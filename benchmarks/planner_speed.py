@@ -18,6 +18,10 @@ at the first step that exceeds it.
 With several ``--strategy`` names each size runs every one in turn (same cloud, same run), one
 row each, so an old and a new rule are timed side by side under the same load.
 
+``--clock cpu`` times each step by the process's CPU time (all its threads) instead of the wall
+clock: on a shared machine at ``nice 19`` a step's wall time is mostly the time it waits for a
+core, its CPU time is what the code costs.
+
 Usage: ``python benchmarks/planner_speed.py [--sizes 1000 2000 5000 10000] [--strategy hybrid ...]``
 """
 
@@ -39,11 +43,15 @@ from hardprobe.planning.synthetic import SyntheticSteak
 NOISE = 0.002
 
 
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
+
+
 def run(
     cloud: np.ndarray, steak: SyntheticSteak, engine: str, strategy: str, args, limit: float
 ) -> dict:
-    """Time one session; stops early when a step exceeds ``limit`` seconds."""
-    start = time.perf_counter()
+    """Time one session by ``args.clock``; stops early when a step exceeds ``limit`` seconds."""
+    clock = CLOCKS[args.clock]
+    start = clock()
     planner = TwoLayerGpPlanner(
         cloud,
         num1=args.num1,
@@ -54,22 +62,22 @@ def run(
         direction_options={"facet_tolerance": 3 * NOISE},
     )
     target = planner.next_target()
-    setup = time.perf_counter() - start
+    setup = clock() - start
     steps: list[tuple[int, int, float]] = []
     while target is not None:
         result = steak.answer(target)
-        start = time.perf_counter()
+        start = clock()
         planner.add_measurement(result)
         target = planner.next_target()
-        elapsed = time.perf_counter() - start
+        elapsed = clock() - start
         steps.append((result.target.phase, result.index + 1, elapsed))
         if elapsed > limit:
             break
     complete = target is None
-    start = time.perf_counter()
+    start = clock()
     if complete:
         planner.predict_height(np.zeros((1, 2)))
-    catch_up = time.perf_counter() - start if complete else float("nan")
+    catch_up = clock() - start if complete else float("nan")
     return {
         "setup": setup,
         "steps": steps,
@@ -103,6 +111,7 @@ def main() -> None:
     parser.add_argument(
         "--strategy", nargs="+", default=[DEFAULT_STRATEGY], choices=STRATEGIES, metavar="NAME"
     )
+    parser.add_argument("--clock", choices=tuple(CLOCKS), default="wall")
     args = parser.parse_args()
     if args.num1 + args.num2 <= 60:
         parser.error("num1 + num2 must exceed 60 to time steps with 60 probes taken")
@@ -117,8 +126,9 @@ def main() -> None:
     print(f"command: {' '.join([sys.executable, *sys.argv])}")
     print(
         f"session: num1 = {args.num1}, num2 = {args.num2}, strategy {' '.join(args.strategy)}, "
-        f"synthetic steak, noise {NOISE} m"
+        f"synthetic steak, noise {NOISE} m, clock {args.clock}"
     )
+    print(f"start: {time.strftime('%H:%M:%S', time.gmtime())} UTC, load {os.getloadavg()}")
     header = (
         f"{'cloud':>6} {'strategy':>10} {'GP1 rows':>8} {'E1':>4} {'E2':>5} {'setup s':>7} | "
         f"{'fast ms: p1':>11} {'p2@60':>6} {'all':>6} | "
