@@ -266,3 +266,16 @@ def test_ivr_integrates_over_points_spread_evenly_over_the_whole_cloud():
     strided = np.flatnonzero(probeable)[:: np.count_nonzero(probeable) // INTEGRATION_POINTS]
     worst = cKDTree(cloud[strided]).query(cloud)[0].max()
     assert cKDTree(cloud[integration]).query(cloud)[0].max() < 0.5 * worst
+
+
+def test_largest_equals_the_first_of_a_stable_argsort():
+    """hybrid_tivr's boundary rows: the k largest by one partition, ties to the lowest index,
+    as the first k of a stable argsort of -values (the rule before it, O(n log n))."""
+    from hardprobe.planning.strategies import largest
+
+    rng = np.random.default_rng(4)
+    for trial in range(500):
+        n, k = int(rng.integers(1, 200)), int(rng.integers(0, 80))
+        values = rng.integers(0, 4, n) / 8.0 if trial % 2 else rng.random(n)
+        expected = np.sort(np.argsort(-values, kind="stable")[:k])
+        assert np.array_equal(largest(values, k), expected)

@@ -232,14 +232,19 @@ class IncrementalGp:
         cols = slice(None) if columns is None else np.asarray(columns, dtype=int)
         if self._cov is not None and np.array_equal(rows, self._cov_rows):
             return self._cov[:, cols].copy()
-        V = np.concatenate([self._V0, self._W[: self._q]])
+        if keep or columns is None:
+            V = np.concatenate([self._V0, self._W[: self._q]])
         if keep:
             cov = self.kernel(self._C[rows], self._C) - V[:, rows].T @ V
             self._cov, self._cov_rows = cov, rows.copy()
             return cov[:, cols].copy()
         if columns is None:
             return self._kernel_block(rows, np.arange(self._C.shape[0])) - V[:, rows].T @ V
-        return self._kernel_block(rows, cols) - V[:, rows].T @ V[:, cols]
+        return self._kernel_block(rows, cols) - self._V_at(rows).T @ self._V_at(cols)
+
+    def _V_at(self, index: np.ndarray) -> np.ndarray:
+        """(n, len(index)) columns ``index`` of V = L^-1 K(X, C), without copying all of V."""
+        return np.concatenate([self._V0[:, index], self._W[: self._q, index]])
 
     def _positions(self, index: np.ndarray) -> np.ndarray:
         """(m,) position of each candidate in ``index``, -1 where it is not in it."""

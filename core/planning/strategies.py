@@ -206,6 +206,18 @@ def variance_reduction(cov: np.ndarray, s: np.ndarray, weights: np.ndarray | Non
     return sq.sum(axis=0) / np.maximum(s**2, 1e-300)
 
 
+def largest(values: np.ndarray, k: int) -> np.ndarray:
+    """Sorted indices of the ``k`` largest ``values``, ties to the lowest index: the first k of
+    a stable argsort of -values, by one O(n) partition."""
+    k = min(k, values.size)
+    if k == 0:
+        return np.zeros(0, dtype=int)
+    kth = np.partition(values, values.size - k)[values.size - k]
+    above = np.flatnonzero(values > kth)
+    ties = np.flatnonzero(values == kth)[: k - above.size]
+    return np.sort(np.concatenate([above, ties]))
+
+
 def boundary_score(
     posterior: Posterior, level: float, eligible: np.ndarray | None = None
 ) -> np.ndarray:
@@ -216,7 +228,7 @@ def boundary_score(
     mu = posterior.mean if posterior.cloud_mean is None else posterior.cloud_mean
     s = posterior.std if posterior.cloud_std is None else posterior.cloud_std
     wrong = ndtr(-np.abs(mu - level) / np.maximum(s, 1e-12))
-    rows = np.sort(np.argsort(-wrong, kind="stable")[:BOUNDARY_POINTS])
+    rows = largest(wrong, BOUNDARY_POINTS)
     m = posterior.std.shape[0]
     columns = np.arange(m) if eligible is None else np.flatnonzero(eligible)
     cov = posterior.covariance(rows, keep=False, columns=columns)
