@@ -207,7 +207,7 @@ def test_the_parent_dying_stops_the_arm_and_ends_the_child(fake, timing, stalls,
             stopj = fake.wait_for(
                 "command", EVENT_WAIT, where=lambda e: e["name"] == "stopj", after=t_kill
             )
-            halted = fake.wait_for("halted", EVENT_WAIT, after=t_kill)
+            halted = fake.halted_after(t_kill, EVENT_WAIT)
             deadline = time.monotonic() + 5.0
             while not _exited(child) and time.monotonic() < deadline:
                 time.sleep(0.05)
@@ -237,7 +237,7 @@ def test_the_child_dying_is_reported_and_the_parent_halts_the_arm(fake, cell, st
         stop = fake.wait_for(
             "dashboard", EVENT_WAIT, where=lambda e: e["command"] == "stop", after=t_kill
         )
-        halted = fake.wait_for("halted", EVENT_WAIT, after=t_kill)
+        halted = fake.halted_after(t_kill, EVENT_WAIT)
         thread.join(timeout=5.0)
     ms = {k: round(1e3 * (e["t"] - t_kill)) for k, e in (("stop", stop), ("halted", halted))}
     # this process's monitor thread (normal priority) sees the death and sends the stop
@@ -270,7 +270,7 @@ def test_a_hung_child_is_reported_and_the_parent_halts_the_arm(fake, cell, stall
                     break
                 time.sleep(0.01)
             stop = fake.wait_for("dashboard", EVENT_WAIT, where=lambda e: e["command"] == "stop")
-            halted = fake.wait_for("halted", EVENT_WAIT, after=t_stop)
+            halted = fake.halted_after(t_stop, EVENT_WAIT)
         finally:
             os.kill(cell.pid, signal.SIGCONT)
         thread.join(timeout=5.0)
@@ -346,7 +346,7 @@ def test_a_requested_stop_halts_and_latches(fake, cell, stalls):
         _servo(cell, q, 40, speed=0.4)
         t0 = time.monotonic()
         cell.stop("user_stop", "stopped by the operator")
-        halted = fake.wait_for("halted", EVENT_WAIT, after=t0 - 0.01)
+        halted = fake.halted_after(t0 - 0.01, EVENT_WAIT)
         while cell.fault is None and time.monotonic() - t0 < 1.0:
             time.sleep(0.005)
     assert halted["t"] - t0 < 0.1 + stalls.worst(t0, halted["t"])

@@ -182,7 +182,7 @@ def test_async_movel_is_halted_by_the_rtde_watchdog_when_the_host_stops_writing(
         t_last_write = time.monotonic()
         fake.wait_for("moving", 2.0)
         watchdog = fake.wait_for("watchdog", 2.0)
-        halted = fake.wait_for("halted", 2.0, after=watchdog["t"] - 0.01)
+        halted = fake.halted_after(watchdog["t"] - 0.01, 2.0)
     # 1 / 20 Hz, plus the fake's cycle; this process may read the clock late after its write
     gap = watchdog["t"] - t_last_write
     late = stalls.worst(t_last_write - 0.1, halted["t"], normal=True)

@@ -282,7 +282,7 @@ def test_a_fault_mid_probe_halts_the_arm_and_keeps_the_completed_probes(
     ((_, cell_process),) = stations
     assert cell_process.fault is not None and cell_process.fault.kind in names
     t_ref = injected.get("t") if reference == "injection" else cell_process.fault_time
-    halted = fake.wait_for("halted", 5.0, after=t_ref - 0.005)
+    halted = fake.halted_after(t_ref - 0.005, 5.0)
     delay = halted["t"] - t_ref
     stall = stalls.worst(t_ref, halted["t"])
     print(

@@ -173,7 +173,7 @@ def test_halt_stops_the_arm_mid_motion_and_latches_user_stop(soft):
     assert "fault:user_stop" in st.GetOutputPort("hardware.fault").Eval(ctx)
     with pytest.raises(FaultError, match="user_stop"):
         st.check(ctx)
-    halted = fake.wait_for("halted", 2.0, after=t_halt[0])
+    halted = fake.halted_after(t_halt[0], 2.0)
     assert not [e for e in fake.named("moving") if e["t"] > halted["t"]]
     q_start = np.array(Q_DOWN)
     travelled = np.abs(np.asarray(halted["q"]) - q_start).max()
@@ -187,7 +187,7 @@ def test_the_force_watchdog_stops_an_overload(cloud_file, stalls):
         st, ctx = _run(station, _q_pressed(0.002), 1.5)
         assert station.cell.fault is not None and station.cell.fault.kind == "over_force"
         t_trip = station.cell.fault_time  # the watchdog's trip, latched in the cell process
-        halted = fake.wait_for("halted", 2.0, after=t_trip - 0.05)
+        halted = fake.halted_after(t_trip - 0.05, 2.0)
         assert halted["t"] - t_trip < 0.1 + stalls.worst(t_trip, halted["t"])
         assert "fault:over_force" in st.GetOutputPort("hardware.fault").Eval(ctx)
         assert halted["force"] < 9.0 + 10.0 * 1.0  # stopped within 1 mm past the limit

@@ -237,7 +237,7 @@ def test_a_requested_stop_halts_and_latches(fake, driver, stalls):
             time.sleep(PERIOD)
         t0 = time.monotonic()
         driver.stop("over_force", "9.5 N > 9.0 N")
-        halted = fake.wait_for("halted", 2.0, after=t0 - 0.01)
+        halted = fake.halted_after(t0 - 0.01, 2.0)
     assert halted["t"] - t0 < 0.1 + stalls.worst(t0, halted["t"])
     assert driver.fault.kind == "over_force"
     assert [e["name"] for e in fake.named("command")][-2:] == ["servo_stop", "stopj"]

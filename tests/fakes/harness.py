@@ -148,6 +148,29 @@ class FakeController:
                     raise TimeoutError(f"fake at {self.host}: no {event!r} event in {timeout} s")
                 self._cond.wait(left)
 
+    def halted_after(self, after: float, timeout: float) -> dict:
+        """The ``halted`` event of the rest the arm is in from ``after`` (time.monotonic) on:
+        the first one stamped after it or, when the arm was already at rest then, the last one
+        before it. A servoJ stream that pauses under load lets the arm settle on its last
+        target (below the fake's STILL) before a fault or halt lands, and the arm then never
+        halts again (seen once in CI: no ``halted`` after a halt). Whether the arm stayed at
+        rest is the caller's to check."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if self.proc.poll() is None:
+                self.state()  # every event emitted before this is read (see named)
+            with self._cond:
+                motion = [e for e in self.events if e["event"] in ("moving", "halted")]
+            later = [e for e in motion if e["t"] >= after]
+            halted = [e for e in later if e["event"] == "halted"]
+            if halted:
+                return halted[0]
+            if not later and motion and motion[-1]["event"] == "halted":
+                return motion[-1]
+            if time.monotonic() > deadline or self.proc.poll() is not None:
+                raise TimeoutError(f"fake at {self.host}: the arm did not halt in {timeout} s")
+            time.sleep(0.01)
+
     def named(self, event: str) -> list[dict]:
         """Every event named ``event`` the fake emitted before this call. A live fake is asked
         for its state first: it writes its events in the order it emits them, so once that
@@ -231,7 +254,7 @@ def servo_and_inject(fake, device, kind: str, q0, period: float) -> tuple[float,
         fake.wait_for("moving", 2.0)
         time.sleep(0.2)
         t_fault = fake.fault(kind)
-        halted = fake.wait_for("halted", 3.0, after=t_fault - 0.01)
+        halted = fake.halted_after(t_fault - 0.01, 3.0)
         thread.join(timeout=5.0)
     return halted["t"] - t_fault, errors[0] if errors else None
 
