@@ -11,7 +11,7 @@ import pytest
 from fakes.harness import TOLERANT, FakeController, cell_config, time_limit
 from fakes.ur5e_kinematics import inverse_kinematics, tcp_pose
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -84,11 +84,26 @@ def _run(station, q_target: np.ndarray, duration: float, inject=None):
     sim = Simulator(diagram)
     sim.set_target_realtime_rate(1.0)
     sim.Initialize()
-    timer = threading.Timer(0.5, inject) if inject else None
+    injector = None
+    if inject:
+        # From another thread, as a signal handler would, once the simulation (not the wall
+        # clock) is at 0.5 s: on a busy machine the simulation lags the wall clock by more
+        # than the 0.2 s hold, and a halt that lands before the move starts finds an arm that
+        # never moved (seen in CI).
+        at_half = threading.Event()
+
+        def monitor(ctx) -> EventStatus:
+            if ctx.get_time() >= 0.5:
+                at_half.set()
+            return EventStatus.DidNothing()
+
+        sim.set_monitor(monitor)
+        injector = threading.Thread(target=lambda: at_half.wait() and inject(), daemon=True)
+        injector.start()
     with time_limit(int(duration) + 20):
-        if timer:
-            timer.start()
         sim.AdvanceTo(duration)
+    if injector:
+        injector.join(timeout=5)
     return st, diagram.GetSubsystemContext(st, sim.get_context())
 
 

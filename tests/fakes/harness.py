@@ -168,7 +168,8 @@ class FakeController:
             if not later and motion and motion[-1]["event"] == "halted":
                 return motion[-1]
             if time.monotonic() > deadline or self.proc.poll() is not None:
-                raise TimeoutError(f"fake at {self.host}: the arm did not halt in {timeout} s")
+                what = "did not halt" if motion else "never moved, so never halted,"
+                raise TimeoutError(f"fake at {self.host}: the arm {what} in {timeout} s")
             time.sleep(0.01)
 
     def named(self, event: str) -> list[dict]:
