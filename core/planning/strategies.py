@@ -207,8 +207,8 @@ def variance_reduction(cov: np.ndarray, s: np.ndarray, weights: np.ndarray | Non
 
 
 def largest(values: np.ndarray, k: int) -> np.ndarray:
-    """Sorted indices of the ``k`` largest ``values``, ties to the lowest index: the first k of
-    a stable argsort of -values, by one O(n) partition."""
+    """Indices of the ``k`` largest ``values`` in increasing index order, ties to the lowest
+    index: the set of the first k of a stable argsort of -values, by one O(n) partition."""
     k = min(k, values.size)
     if k == 0:
         return np.zeros(0, dtype=int)
