@@ -69,9 +69,20 @@ SPAWN_ALLOWANCE = 10.0
 #: How long ``close`` waits for the child to stop the script and disconnect (s).
 CLOSE_TIMEOUT = 5.0
 DASHBOARD_STOP_TIMEOUT = 0.5
+#: How long the parent waits for a gone child's exit status (s); see :func:`exit_status`.
+REAP_TIMEOUT = 1.0
 #: A robot sample older than this when the parent reads it (s) means the child is alive but
 #: hung (it publishes every PUBLISH_PERIOD): the parent latches ``cell_process_hung``.
 HUNG_LIMIT = 0.5
+
+
+def exit_status(process: multiprocessing.process.BaseProcess, timeout: float) -> int | None:
+    """The exit code of ``process`` once it is gone, waiting up to ``timeout`` s for it; None
+    if it still runs then. Its sentinel is ready when the kernel has closed the child's files,
+    which comes before the exit status can be read: ``exitcode`` right after the sentinel read
+    None in 17 of 30 SIGKILLs of a 200 MB child here, and the death went unreported."""
+    process.join(timeout)
+    return process.exitcode
 
 
 def _picklable(error: BaseException) -> BaseException:
@@ -292,6 +303,7 @@ class CellProcess:
 
     def _watch(self) -> None:
         multiprocessing.connection.wait([self._process.sentinel])
+        exit_status(self._process, REAP_TIMEOUT)
         self._check_alive()
 
     def _check_alive(self) -> None:
@@ -411,7 +423,8 @@ class CellProcess:
             self._raise_fault()
         try:
             self._conn.send(message)
-        except OSError:
+        except OSError:  # the child's end of the pipe is closed: it is gone or going
+            exit_status(self._process, REAP_TIMEOUT)
             self._check_alive()
             self._raise_fault()
             raise

@@ -15,6 +15,7 @@ stall, over-force, pipe) is tested against one spawned process each.
 from __future__ import annotations
 
 import multiprocessing as mp
+import multiprocessing.connection
 import os
 import signal
 import subprocess
@@ -37,7 +38,7 @@ from fakes.harness import (
     time_limit,
 )
 
-from hardprobe.hardware.cell_process import CellProcess, _command_loop
+from hardprobe.hardware.cell_process import CellProcess, _command_loop, exit_status
 from hardprobe.hardware.config import HardwareConfig
 from hardprobe.hardware.faults import FaultError
 from hardprobe.hardware.shared_state import SharedState
@@ -163,7 +164,7 @@ PARENT = textwrap.dedent(
     """
     import sys, time
     import numpy as np
-    from hardprobe.hardware.cell_process import CellProcess, _command_loop
+    from hardprobe.hardware.cell_process import CellProcess, _command_loop, exit_status
     from hardprobe.hardware.config import load_hardware_config
 
     def main():
@@ -249,6 +250,26 @@ def test_the_child_dying_is_reported_and_the_parent_halts_the_arm(fake, cell, st
     with pytest.raises(FaultError, match="cell_process_died"):
         cell.sample()
     assert cell.exit_code == -signal.SIGKILL
+
+
+def _hold_memory_and_sleep() -> None:
+    """A child whose exit takes a while: the kernel frees its 200 MB after closing its files."""
+    _ballast = bytearray(200_000_000)
+    time.sleep(60)
+
+
+def test_a_killed_childs_exit_status_is_read_once_its_sentinel_is_ready():
+    """The parent's monitor sees the child's sentinel before the kernel has its exit status
+    (CI under load: the cell process's SIGKILL went unreported, no dashboard stop);
+    ``exit_status`` waits for it. Without the wait, ``exitcode`` read None in 17 of 30 here."""
+    ctx = mp.get_context("spawn")
+    for _ in range(8):
+        child = ctx.Process(target=_hold_memory_and_sleep, daemon=True)
+        child.start()
+        time.sleep(0.5)
+        os.kill(child.pid, signal.SIGKILL)
+        mp.connection.wait([child.sentinel])
+        assert exit_status(child, 5.0) == -signal.SIGKILL
 
 
 def test_a_hung_child_is_reported_and_the_parent_halts_the_arm(fake, cell, stalls):
