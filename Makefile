@@ -54,9 +54,11 @@ demo: setup
 	$(BIN)/hardprobe simulate
 
 # pytest-xdist workers, one work unit a test module, the hardware modules one unit (never two
-# of them at once), the longest units first (tests/conftest.py).
+# of them at once), the longest units first (tests/conftest.py). One BLAS thread a process:
+# TEST_WORKERS workers (and the sessions they start) already fill the cores, and OpenBLAS's own
+# threads would only wait on each other (README, Tests).
 test: setup
-	$(BIN)/python -m pytest -q -n $(TEST_WORKERS)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 
 lint: setup
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
