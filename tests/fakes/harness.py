@@ -151,10 +151,9 @@ class FakeController:
     def halted_after(self, after: float, timeout: float) -> dict:
         """The ``halted`` event of the rest the arm is in from ``after`` (time.monotonic) on:
         the first one stamped after it or, when the arm was already at rest then, the last one
-        before it. A servoJ stream that pauses under load lets the arm settle on its last
-        target (below the fake's STILL) before a fault or halt lands, and the arm then never
-        halts again (seen once in CI: no ``halted`` after a halt). Whether the arm stayed at
-        rest is the caller's to check."""
+        before it (a servoJ stream that pauses under load can let the arm settle on its last
+        target, below the fake's STILL, before a fault or halt lands). Whether the arm stayed
+        at rest is the caller's to check."""
         deadline = time.monotonic() + timeout
         while True:
             if self.proc.poll() is None:
