@@ -1,4 +1,5 @@
-"""Running a session: the simulator (in real time on hardware) until the planner reports done.
+"""Running a session: the simulator (in real time on hardware, never catching up after a stall:
+:mod:`hardprobe.station.pacing`) until the planner reports done.
 
 A monitor appends every finished probe to ``probes.jsonl`` before the next one starts, draws
 it in Meshcat and advances the progress bar; at the end :mod:`hardprobe.station.outputs`
@@ -30,6 +31,7 @@ from hardprobe.station.interruptions import (
     finish_current_probe,
 )
 from hardprobe.station.outputs import write_outputs
+from hardprobe.station.pacing import NoCatchUp
 from hardprobe.station.resume import (
     earlier_segments,
     open_probe_log,
@@ -72,14 +74,16 @@ def _stop_now(session) -> None:
 
 
 class _Recorder:
-    """The simulator monitor: logs each new probe result, draws it, ticks the progress bar;
-    after Ctrl-C (``interrupt``) it ends the simulation on the first step with no probe in
-    progress, so no new probe starts."""
+    """The simulator monitor: paces the real cell's simulation (``pace``, a :class:`NoCatchUp`,
+    or None), logs each new probe result, draws it, ticks the progress bar; after Ctrl-C
+    (``interrupt``) it ends the simulation on the first step with no probe in progress, so no
+    new probe starts."""
 
     def __init__(
-        self, session: Session, context, log: ProbeLog, records, progress, view, interrupt
+        self, session: Session, context, log: ProbeLog, records, progress, view, interrupt, pace
     ):
         self._session = session
+        self._pace = pace
         self._interrupt = interrupt
         self._context = context
         self._log = log
@@ -99,6 +103,8 @@ class _Recorder:
     def __call__(self, root_context) -> EventStatus:
         # Called after every step (2 ms): the controller's state read directly (~3 us), and
         # the monitor's context is the simulator's, the root ``context`` it was made with.
+        if self._pace is not None:
+            self._pace(root_context)
         result = self._session.controller.last_result(self._controller_context)
         if isinstance(result, ProbeResult) and result.index not in self._logged:
             self.log_result(result, root_context.get_time())
@@ -204,8 +210,10 @@ def run_session(
     rate = scenario.load_cell.rate_hz if scenario.driver == "sim" else None
     replay(session, context, records, logged_t0, start, rate)
     context.SetTime(start)
+    pace = None
     if realtime if realtime is not None else scenario.driver == "hardware":
         simulator.set_target_realtime_rate(1.0)
+        pace = NoCatchUp(simulator)
 
     bar = None
     if progress:
@@ -214,7 +222,7 @@ def run_session(
         bar = tqdm(total=total, initial=len(records), unit="probe", dynamic_ncols=True)
     view = SessionView(meshcat, recording=record) if meshcat is not None else None
     interrupt = Interrupt()
-    recorder = _Recorder(session, context, log, records, bar, view, interrupt)
+    recorder = _Recorder(session, context, log, records, bar, view, interrupt, pace)
     simulator.set_monitor(recorder)
     if meshcat is not None and record:
         meshcat.StartRecording(
