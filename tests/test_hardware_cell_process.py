@@ -32,6 +32,7 @@ from fakes.harness import (
     FakeController,
     cell_config,
     cell_yaml,
+    hold_gil,
     next_loopback,
     servo_and_inject,
     servo_until_fault,
@@ -86,35 +87,6 @@ def _servo(cell: CellProcess, q: np.ndarray, steps: int, speed: float = 0.2) -> 
         time.sleep(PERIOD)
 
 
-def _hold_gil(seconds: float) -> float:
-    """Holds this process's GIL for ``seconds`` (a pure-Python loop with the switch interval
-    raised past it, as a long C++ IK call or a Cholesky holding the GIL would); returns the
-    longest gap (s) a 1 ms ticker thread of this process saw, proof that nothing else ran."""
-    ticks: list[float] = []
-    done = threading.Event()
-
-    def tick():
-        while not done.is_set():
-            ticks.append(time.monotonic())
-            time.sleep(0.001)
-
-    ticker = threading.Thread(target=tick, daemon=True)
-    ticker.start()
-    time.sleep(0.05)
-    old = sys.getswitchinterval()
-    sys.setswitchinterval(seconds + 1.0)
-    try:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            pass
-    finally:
-        sys.setswitchinterval(old)
-    time.sleep(0.05)
-    done.set()
-    ticker.join()
-    return float(np.max(np.diff(ticks)))
-
-
 def test_the_child_runs_the_devices_under_sched_fifo(fake, cell, stalls):
     if fake.realtime:
         pytest.skip(f"this machine grants no SCHED_FIFO: {fake.realtime}")
@@ -132,7 +104,7 @@ def test_a_parent_stall_does_not_fault_and_the_watchdog_still_trips_within_it(fa
     q = np.array(Q0)
     with time_limit(30):
         _servo(cell, q, 40)
-        assert _hold_gil(1.5) > 1.4  # the stall really stopped every thread of this process
+        assert hold_gil(1.5) > 1.4  # the stall really stopped every thread of this process
         assert cell.fault is None, cell.fault
         _servo(cell, q, 25)  # servoing goes on where it was
         before = time.monotonic()
@@ -141,7 +113,7 @@ def test_a_parent_stall_does_not_fault_and_the_watchdog_still_trips_within_it(fa
         assert sample.q[0] == pytest.approx(q[0], abs=0.01)
         # an overload 0.5 s into a second stall: the child's watchdog sees it, alone
         fake.send(cmd="fault", kind="over_force", delay=0.5)
-        assert _hold_gil(1.5) > 1.4
+        assert hold_gil(1.5) > 1.4
         injected = fake.wait_for("fault", 5.0, where=lambda e: e["kind"] == "over_force")["t"]
         stopj = fake.wait_for(
             "command", EVENT_WAIT, where=lambda e: e["name"] == "stopj", after=injected

@@ -41,7 +41,15 @@ import open3d as o3d
 import pytest
 import yaml
 from fakes import ur5e_kinematics as kin
-from fakes.harness import TIERS, TOLERANT, FakeController, cell_yaml, next_loopback, time_limit
+from fakes.harness import (
+    TIERS,
+    TOLERANT,
+    FakeController,
+    cell_yaml,
+    hold_gil,
+    next_loopback,
+    time_limit,
+)
 from test_session import check_session_folder
 
 import hardprobe.hardware.station as hardware_station
@@ -296,6 +304,55 @@ def test_a_fault_mid_probe_halts_the_arm_and_keeps_the_completed_probes(
     # of where they halted (< 1 mm at the ball; still approaching at 5 mm/s would be > 10 mm).
     np.testing.assert_allclose(fake.state()["q"], halted["q"], atol=1e-3)
     assert fake.state()["unlock_requests"] == 0  # a protective stop is never unlocked
+
+
+#: How long this process is stalled mid-approach before the controller goes silent (s): past
+#: the approach's remaining travel (15 mm past the surface at 5 mm/s, 3 s and more).
+STALL_S = 5.0
+
+
+def test_a_stall_then_a_silent_controller_mid_approach_is_a_fault_not_no_contact(
+    cell, stations, tmp_path, capsys
+):
+    """This process stalls for STALL_S during the second probe's approach (the GIL held, as
+    planning holds it), then the controller goes silent. Catching up, Drake's simulator would
+    run the stall's seconds of the controller's trajectory on the frozen samples, the approach
+    would reach its travel limit before the stale-data fault and the probe would be logged
+    ``no_contact`` with exit code 0 (4 of 5 runs before station/pacing.py)."""
+    fake, scenario = cell
+    out = tmp_path / "session"
+    log = out / "probes.jsonl"
+    stop = threading.Event()
+    injected: dict = {}
+
+    def watch():
+        while not stop.is_set():
+            done = log.exists() and len(log.read_text().splitlines()) >= 1
+            state = fake.state()
+            moving = np.max(np.abs(state["qd"])) > 1e-5
+            if done and moving and 0.001 < _ball_gap(state["q"]) < 0.008:
+                injected["stall"] = hold_gil(STALL_S)
+                injected["t"] = fake.fault("silent")
+                return
+            time.sleep(0.01)
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    try:
+        with time_limit(150):
+            code = main(_argv(scenario(), out, "--num1", "2", "--num2", "0", "--yes"))
+        err = capsys.readouterr().err
+    finally:
+        stop.set()
+        watcher.join(timeout=5)
+    assert "t" in injected, "the fault was never injected"
+    assert injected["stall"] > STALL_S - 0.1  # nothing else of this process ran meanwhile
+    records = [json.loads(line) for line in log.read_text().splitlines()]
+    assert [r["status"] for r in records] == ["ok", records[1]["status"]]
+    assert records[1]["status"] in {"fault:stale_data", "fault:link_lost"}, records[1]["status"]
+    assert code == EXIT_FAULT, err[-2000:]
+    ((_, cell_process),) = stations
+    assert cell_process.fault is not None and cell_process.fault.kind in {"stale_data", "link_lost"}
 
 
 def test_a_dry_run_reads_the_cell_and_moves_nothing(cell, tmp_path, capsys):

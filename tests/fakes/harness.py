@@ -363,3 +363,32 @@ class StallMonitor:
         for proc in self._procs:
             proc.kill()
             proc.wait(timeout=5.0)
+
+
+def hold_gil(seconds: float) -> float:
+    """Holds this process's GIL for ``seconds`` (a pure-Python loop with the switch interval
+    raised past it, as a long C++ IK call or a Cholesky holding the GIL would); returns the
+    longest gap (s) a 1 ms ticker thread of this process saw, proof that nothing else ran."""
+    ticks: list[float] = []
+    done = threading.Event()
+
+    def tick():
+        while not done.is_set():
+            ticks.append(time.monotonic())
+            time.sleep(0.001)
+
+    ticker = threading.Thread(target=tick, daemon=True)
+    ticker.start()
+    time.sleep(0.05)
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(seconds + 1.0)
+    try:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            pass
+    finally:
+        sys.setswitchinterval(old)
+    time.sleep(0.05)
+    done.set()
+    ticker.join()
+    return float(np.max(np.diff(ticks)))
