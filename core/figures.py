@@ -78,9 +78,10 @@ def session_figure(
     limits = _object_limits(np.concatenate([points, probes]))
     raw = raw[np.all((raw * MM >= limits[:, 0]) & (raw * MM <= limits[:, 1]), axis=1)]
 
-    fig = plt.figure(figsize=(15, 9.5), layout="constrained")
-    fig.get_layout_engine().set(wspace=0.08)
-    grid = fig.add_gridspec(2, 3)
+    fig = plt.figure(figsize=(15, 9.5))
+    grid = fig.add_gridspec(
+        2, 3, left=0.05, right=0.95, bottom=0.07, top=0.93, wspace=0.3, hspace=0.22
+    )
     labels = "xyz"
 
     def draw_probes(ax, axes_pair, filled=True):
@@ -128,7 +129,14 @@ def session_figure(
         ax.set_title(name)
         return ax, shown
 
-    ax3d = fig.add_subplot(grid[0, 0], projection="3d", computed_zorder=False)
+    # The 3D box drawn a tenth narrower than its cell: its z label, right of the box, would
+    # otherwise fall on the X-Y panel's y label.
+    cell = grid[0, 0].get_position(fig)
+    ax3d = fig.add_axes(
+        (cell.x0 - 0.02, cell.y0, 0.9 * cell.width, cell.height),
+        projection="3d",
+        computed_zorder=False,
+    )
     ax3d.scatter(*(raw.T * MM), s=1, c=RAW_COLOUR, depthshade=False)
     ax3d.scatter(
         *(points.T * MM), s=4, c=hardness, cmap=HARDNESS_COLORMAP, norm=norm, depthshade=False
