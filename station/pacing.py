@@ -19,12 +19,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from pydrake.systems.framework import EventStatus
+
 #: Default lag (s) past which the baseline restarts: five 2 ms controller periods.
 MAX_LAG_S = 0.01
 
 
 class NoCatchUp:
-    """Call with the root context after every step (a simulator monitor calls it).
+    """A simulator monitor (``simulator.set_monitor(NoCatchUp(simulator))``), or a part of one:
+    call it with the root context after every step.
 
     Args:
         simulator: the ``Simulator`` whose real-time rate is set (> 0).
@@ -47,11 +50,12 @@ class NoCatchUp:
         self._simulator, self._rate, self._max_lag, self._clock = simulator, rate, max_lag, clock
         self._baseline: tuple[float, float] | None = None
 
-    def __call__(self, root_context) -> None:
+    def __call__(self, root_context) -> EventStatus:
         t, now = root_context.get_time(), self._clock()
         if self._baseline is not None:
             t0, wall0 = self._baseline
             if (now - wall0) - (t - t0) / self._rate <= self._max_lag:
-                return
+                return EventStatus.DidNothing()
         self._simulator.ResetStatistics()
         self._baseline = (t, now)
+        return EventStatus.DidNothing()

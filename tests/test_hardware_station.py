@@ -18,6 +18,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from hardprobe.hardware.faults import FaultError
 from hardprobe.hardware.station import make_hardware_station
 from hardprobe.probing.hardness import fit_slope
+from hardprobe.station.pacing import NoCatchUp
 
 Q_DOWN = [0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0]  # tool pointing down
 #: The ball centre the driver sets (cell.yaml, models/stylus.sdf).
@@ -83,6 +84,8 @@ def _run(station, q_target: np.ndarray, duration: float, inject=None):
     diagram = b.Build()
     sim = Simulator(diagram)
     sim.set_target_realtime_rate(1.0)
+    pace = NoCatchUp(sim)  # as the session runner paces it (station/pacing.py)
+    sim.set_monitor(pace)
     sim.Initialize()
     injector = None
     if inject:
@@ -95,7 +98,7 @@ def _run(station, q_target: np.ndarray, duration: float, inject=None):
         def monitor(ctx) -> EventStatus:
             if ctx.get_time() >= 0.5:
                 at_half.set()
-            return EventStatus.DidNothing()
+            return pace(ctx)
 
         sim.set_monitor(monitor)
         injector = threading.Thread(target=lambda: at_half.wait() and inject(), daemon=True)
@@ -228,6 +231,10 @@ def test_a_stepped_press_through_the_station_measures_the_block_hardness(cloud_f
         diagram = b.Build()
         sim = Simulator(diagram)
         sim.set_target_realtime_rate(1.0)
+        # Without it Drake catches up after a stall and the holds shrink: the force is read
+        # before servoJ has settled (0.265 N/mm once in the suite on 8600d64; a 1 s GIL hold
+        # 0.7 s in gave 0.278 and 0.270 without it, 0.301 and 0.299 with it).
+        sim.set_monitor(NoCatchUp(sim))
         forces = []
         with time_limit(30):
             sim.Initialize()
