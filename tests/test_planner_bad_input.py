@@ -48,6 +48,8 @@ def test_bad_options_raise_clear_errors(kernel):
         (dict(integration_points=0), "integration_points"),
         (dict(integration_points=True), "integration_points"),
         (dict(hardness_restarts=-1), "hardness_restarts"),
+        (dict(hardness_length_floor=(0.0, 0.01)), "hardness_length_floor"),
+        (dict(hardness_length_floor=-0.01), "hardness_length_floor"),
         (dict(directions=["z-"] * 3), "one entry per cloud point"),
         (dict(directions=["up"] * CLOUD.shape[0]), "unknown probe directions"),
     ):

@@ -237,6 +237,24 @@ def test_gp2_length_scale_floor_follows_the_probe_spacing():
     np.testing.assert_allclose(raised[:, 0], PROBE_SPACING_FRACTION * 20 * spacing)
     assert np.all(raised[:, 1] >= 2 * raised[:, 0])
     np.testing.assert_allclose(length_scale_bounds(cloud, probes[:1]), bounds)
+    floored = length_scale_bounds(cloud, probes, floor=np.array([0.0, 0.0, 0.5]))
+    np.testing.assert_allclose(floored[:2], raised[:2])
+    np.testing.assert_allclose(floored[2], [0.5, 1.0])
+
+
+def test_gp2_length_floor_holds_the_fitted_length_scale():
+    """``hardness_length_floor`` (m) bounds GP2's fitted length scale below, axis by axis."""
+    from hardprobe.planning.scaling import InputScaler
+
+    steak = SyntheticSteak()
+    cloud = steak.sample(800, noise=NOISE, seed=3)
+    floor = 0.3 * InputScaler.from_cloud(cloud).extent
+    planner = TwoLayerGpPlanner(
+        cloud, 3, 10, "paper", 3, hardness_length_floor=(0.0, 0.0, floor), **OPTIONS
+    )
+    run_session(planner, steak, seed=3)
+    length_scale = planner._gp2.kernel.k1.k2.length_scale
+    assert length_scale[2] >= 0.3 - 1e-9
 
 
 def test_ivr_integrates_over_points_spread_evenly_over_the_whole_cloud():

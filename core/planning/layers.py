@@ -135,7 +135,9 @@ PROBE_SPACING_FRACTION = 0.5
 HARDNESS_KERNELS: tuple[str, ...] = ("rbf", "matern52")
 
 
-def length_scale_bounds(candidates: np.ndarray, probes: np.ndarray | None = None) -> np.ndarray:
+def length_scale_bounds(
+    candidates: np.ndarray, probes: np.ndarray | None = None, floor: np.ndarray | None = None
+) -> np.ndarray:
     """(3, 2) per-axis bounds of GP2's length scales (scaled, principal axes).
 
     Lower: twice the cloud's median point spacing, the smallest feature the cloud resolves,
@@ -144,13 +146,17 @@ def length_scale_bounds(candidates: np.ndarray, probes: np.ndarray | None = None
     not seen by the data, and the marginal likelihood drives it to the floor along the axis the
     probes sample least (stripes along the other axis). Upper: twice the object's extent along
     the axis (at least the lower bound's double), past which the field is flat along it.
+    ``floor`` (3,) (scaled), when given, raises each axis's lower bound to at least its entry.
     """
     c = np.asarray(candidates, dtype=float)
     low = max(2.0 * _median_spacing(c), 1e-3)
     if probes is not None and len(probes) >= 2:
         low = max(low, PROBE_SPACING_FRACTION * _median_spacing(np.asarray(probes, dtype=float)))
+    lows = np.full(3, low)
+    if floor is not None:
+        lows = np.maximum(lows, np.asarray(floor, dtype=float).reshape(3))
     span = np.ptp(c, axis=0) if c.shape[0] else np.zeros(3)
-    return np.column_stack([np.full(3, low), np.maximum(2.0 * span, 2.0 * low)])
+    return np.column_stack([lows, np.maximum(2.0 * span, 2.0 * lows)])
 
 
 def _median_spacing(points: np.ndarray) -> float:
@@ -205,6 +211,8 @@ class HardnessLayer:
         n_restarts: optimiser restarts per fit.
         backend: GP engine class.
         kernel: ``rbf`` or ``matern52``.
+        length_floor: (3,) shortest length scale per principal axis (m), or None for the
+            data-derived bounds of :func:`length_scale_bounds` alone.
     """
 
     def __init__(
@@ -218,6 +226,7 @@ class HardnessLayer:
         n_restarts: int = 0,
         backend: Backend = IncrementalGp,
         kernel: str = "rbf",
+        length_floor: np.ndarray | None = None,
     ) -> None:
         if kernel not in HARDNESS_KERNELS:
             raise ValueError(
@@ -235,6 +244,9 @@ class HardnessLayer:
         self._backend = backend
         self._candidates = scaler.xyz(candidates)
         self._kind = kernel
+        self._floor = (
+            None if length_floor is None else np.asarray(length_floor, float) / scaler.extent
+        )
         self._X: list[np.ndarray] = []
         self._y: list[float] = []
         self._kernels: dict[int, Kernel] = {}
@@ -264,7 +276,9 @@ class HardnessLayer:
             self._kernels[c] = learn_kernel(
                 X,
                 output.forward(np.array(self._y[:c])),
-                hardness_kernel_init(length_scale_bounds(self._candidates, X), self._kind),
+                hardness_kernel_init(
+                    length_scale_bounds(self._candidates, X, self._floor), self._kind
+                ),
                 max_points=c,
                 seed=self._seed,
                 n_restarts=self._n_restarts,

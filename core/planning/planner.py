@@ -238,6 +238,9 @@ class TwoLayerGpPlanner:
             variance over (default ``INTEGRATION_POINTS``).
         hardness_restarts: extra random starts of GP2's marginal-likelihood search per fit
             (the best likelihood is kept).
+        hardness_length_floor: GP2's shortest length scale (m) along the principal axes
+            (major, minor horizontal, z): one value for every axis or three; None (the
+            default) keeps the data-derived lower bound alone.
     """
 
     def __init__(
@@ -267,6 +270,7 @@ class TwoLayerGpPlanner:
         hardness_kernel: str = "rbf",
         integration_points: int = INTEGRATION_POINTS,
         hardness_restarts: int = HARDNESS_RESTARTS,
+        hardness_length_floor: float | Sequence[float] | None = None,
     ) -> None:
         if (
             isinstance(integration_points, bool)
@@ -295,6 +299,16 @@ class TwoLayerGpPlanner:
         ):
             if value is not None and not value > 0.0:
                 raise ValueError(f"{name} must be > 0 or None, got {value}")
+        if hardness_length_floor is not None:
+            floor = np.asarray(hardness_length_floor, dtype=float).reshape(-1)
+            if floor.size == 1:
+                floor = np.repeat(floor, 3)
+            if floor.size != 3 or not np.all(np.isfinite(floor) & (floor >= 0.0)):
+                raise ValueError(
+                    "hardness_length_floor must be one or three finite lengths >= 0 (m), "
+                    f"got {hardness_length_floor!r}"
+                )
+            hardness_length_floor = floor
         if normals is None:
             normals = getattr(cloud, "normals", None)
         self._cloud = _validated_cloud(cloud)
@@ -373,6 +387,7 @@ class TwoLayerGpPlanner:
             n_restarts=int(hardness_restarts),
             backend=backend,
             kernel=hardness_kernel,
+            length_floor=hardness_length_floor,
         )
         self._refined = RefinedCloud(self._cloud)
         firsts = np.flatnonzero(self._first)
