@@ -43,6 +43,11 @@ class HeightLayer:
         max_kernel_points: size of the seeded subsample the kernel is learned on.
         seed: seed of that subsample.
         backend: GP engine class (the fast engine or the scikit-learn reference).
+        bin_size: side (m) of the x-y grid cells the raw points are pooled in before the
+            posterior is factored (the kernel is learned on the raw points): one row a cell at
+            its points' mean x-y and height, with the camera variance over the count, the
+            posterior of k noisy samples of one place. Exact while the cells are far under the
+            length scale; None factors every raw point (O(n0^3)).
     """
 
     def __init__(
@@ -56,6 +61,7 @@ class HeightLayer:
         max_kernel_points: int = 500,
         seed: int = 0,
         backend: Backend = IncrementalGp,
+        bin_size: float | None = None,
     ) -> None:
         if not probe_noise > 0.0:
             raise ValueError(f"probe_noise must be > 0 (m), got {probe_noise}")
@@ -68,11 +74,16 @@ class HeightLayer:
         self.kernel = kernel
         signal, camera_var = split_noise(kernel)
         self.probe_var = (probe_noise / self.output.scale) ** 2
+        count = np.ones(len(y0))
+        if bin_size is not None:
+            if not bin_size > 0.0:
+                raise ValueError(f"bin_size must be > 0 (m) or None, got {bin_size}")
+            X0, y0, count = _pool(X0, y0, np.floor(top_points[:, :2] / bin_size))
         self._gp = backend(
             with_noise(signal, self.probe_var),
             X0,
             y0,
-            max(camera_var - self.probe_var, 0.0) + JITTER,
+            np.maximum(camera_var / count - self.probe_var, 0.0) + JITTER,
             candidates=scaler.xy(candidates_xy),
         )
         self._pending: list[tuple[np.ndarray, float]] = []
@@ -121,6 +132,17 @@ class HeightLayer:
         self.flush()
         mean, std = self._gp.predict(self.scaler.xy(xy), return_std=return_std)
         return self.output.mean_back(mean), None if std is None else self.output.std_back(std)
+
+
+def _pool(X: np.ndarray, y: np.ndarray, cells: np.ndarray):
+    """The rows of (n, d) X and (n,) y averaged per distinct row of ``cells`` (n, k), with the
+    count of each: (c, d), (c,), (c,)."""
+    _, rows, count = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    rows = rows.reshape(-1)
+    X_mean = np.zeros((count.size, X.shape[1]))
+    np.add.at(X_mean, rows, X)
+    y_mean = np.bincount(rows, weights=y, minlength=count.size)
+    return X_mean / count[:, None], y_mean / count, count.astype(float)
 
 
 def default_hardness_kernel() -> Kernel:

@@ -241,6 +241,9 @@ class TwoLayerGpPlanner:
         hardness_length_floor: GP2's shortest length scale (m) along the principal axes
             (major, minor horizontal, z): one value for every axis or three; None (the
             default) keeps the data-derived lower bound alone.
+        height_bin: GP1's raw top points are pooled in x-y cells of this side (m) before its
+            posterior is factored (:class:`~hardprobe.planning.layers.HeightLayer`'s
+            ``bin_size``); None factors every point.
     """
 
     def __init__(
@@ -271,6 +274,7 @@ class TwoLayerGpPlanner:
         integration_points: int = INTEGRATION_POINTS,
         hardness_restarts: int = HARDNESS_RESTARTS,
         hardness_length_floor: float | Sequence[float] | None = None,
+        height_bin: float | None = None,
     ) -> None:
         if (
             isinstance(integration_points, bool)
@@ -296,6 +300,7 @@ class TwoLayerGpPlanner:
         for name, value in (
             ("stop_height_std", stop_height_std),
             ("stop_log_hardness_std", stop_log_hardness_std),
+            ("height_bin", height_bin),
         ):
             if value is not None and not value > 0.0:
                 raise ValueError(f"{name} must be > 0 or None, got {value}")
@@ -360,6 +365,7 @@ class TwoLayerGpPlanner:
             max_kernel_points=max_kernel_points,
             seed=seed,
             backend=backend,
+            bin_size=height_bin,
         )
         z1 = self._gp1.candidate_mean_std()[0]
         dirs1 = choose_directions(np.column_stack([self._e1, z1]), self._cloud, normals, **options)
