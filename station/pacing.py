@@ -21,7 +21,8 @@ from collections.abc import Callable
 
 from pydrake.systems.framework import EventStatus
 
-#: Default lag (s) past which the baseline restarts: five 2 ms controller periods.
+#: Default lag (s) past which the baseline restarts: about one period of the real cell's
+#: controller (``hardware.control_period``, 8 ms).
 MAX_LAG_S = 0.01
 
 
