@@ -50,6 +50,7 @@ def test_bad_options_raise_clear_errors(kernel):
         (dict(hardness_restarts=-1), "hardness_restarts"),
         (dict(hardness_length_floor=(0.0, 0.01)), "hardness_length_floor"),
         (dict(hardness_length_floor=-0.01), "hardness_length_floor"),
+        (dict(hardness_inputs="surface"), "unknown hardness_inputs"),
         (dict(directions=["z-"] * 3), "one entry per cloud point"),
         (dict(directions=["up"] * CLOUD.shape[0]), "unknown probe directions"),
     ):

@@ -297,3 +297,46 @@ def test_largest_equals_the_first_of_a_stable_argsort():
         values = rng.integers(0, 4, n) / 8.0 if trial % 2 else rng.random(n)
         expected = np.sort(np.argsort(-values, kind="stable")[:k])
         assert np.array_equal(largest(values, k), expected)
+
+
+def test_gp2_target_inputs_move_only_gp2s_rows_onto_the_targets():
+    """``hardness_inputs="target"``: GP2 learns each reading at its contact p_WC with the
+    coordinate along the probe line set to the target's; GP1, the refined cloud and T2 keep
+    the contact. The contacts here sit a hardness-dependent depth along the line (as the
+    penetration-corrected contacts do) and 0.05 mm off it."""
+    from hardprobe.frames import direction_vector
+    from hardprobe.planning.planner import HARDNESS_INPUTS
+
+    steak = SyntheticSteak()
+    cloud = steak.sample(800, noise=NOISE, seed=4)
+    planners = {
+        inputs: TwoLayerGpPlanner(cloud, 3, 8, "random", 4, hardness_inputs=inputs, **OPTIONS)
+        for inputs in HARDNESS_INPUTS
+    }
+    expected = []
+    while not planners["contact"].done:
+        targets = [p.next_target() for p in planners.values()]
+        target = targets[0]
+        assert all(t.point.tolist() == target.point.tolist() for t in targets)
+        d = direction_vector(target.direction)
+        k = float(steak.hardness(target.point[None])[0])
+        side = np.cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.5 else [0.0, 1.0, 0.0])
+        contact = target.point + (0.3e-3 + 1e-4 / k) * d + 5e-5 * side / np.linalg.norm(side)
+        for p in planners.values():
+            p.add_measurement(p.next_target(), contact, k)
+        expected.append(contact - np.dot(contact - target.point, d) * d)
+    assert {t.direction for t in (m.target for m in planners["contact"].measurements)} != {"z-"}
+    moved, kept = planners["target"], planners["contact"]
+    np.testing.assert_allclose(
+        np.array(moved._gp2._X), moved._gp2.scaler.xyz(np.array(expected)), atol=1e-12
+    )
+    contacts = np.array([m.contact_point for m in kept.measurements])
+    np.testing.assert_allclose(np.array(kept._gp2._X), kept._gp2.scaler.xyz(contacts), atol=1e-12)
+    assert not np.allclose(np.array(moved._gp2._X), np.array(kept._gp2._X))
+    maps = [p.hardness_map() for p in (moved, kept)]
+    np.testing.assert_array_equal(maps[0].points, maps[1].points)
+    np.testing.assert_array_equal(maps[0].t2, maps[1].t2)
+    xy = cloud[:50, :2]
+    np.testing.assert_array_equal(moved.predict_height(xy)[0], kept.predict_height(xy)[0])
+    with pytest.raises(ValueError, match=r"unknown hardness_inputs 'surface'; expected one of"):
+        TwoLayerGpPlanner(cloud, 3, 8, hardness_inputs="surface", **OPTIONS)

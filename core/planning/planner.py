@@ -202,6 +202,10 @@ def _validated_directions(directions: Sequence[str | None], n: int) -> np.ndarra
     return dirs
 
 
+HARDNESS_INPUTS = ("contact", "target")
+"""Values of :class:`TwoLayerGpPlanner`'s ``hardness_inputs``."""
+
+
 class TwoLayerGpPlanner:
     """Plans ``num1`` GP1 probes, then ``num2`` GP2 probes, one target at a time.
 
@@ -241,6 +245,16 @@ class TwoLayerGpPlanner:
         hardness_length_floor: GP2's shortest length scale (m) along the principal axes
             (major, minor horizontal, z): one value for every axis or three; None (the
             default) keeps the data-derived lower bound alone.
+        hardness_inputs: where GP2 puts a probe's reading, one of ``HARDNESS_INPUTS``.
+            ``contact`` (the default): at the penetration-corrected contact point p_WC (m,
+            world frame). ``target``: at the contact with its coordinate along the probe line
+            replaced by the target's, i.e. p_WC - ((p_WC - p_WT) . d) d for the target point
+            p_WT (m, world frame; the cloud point, or E1 at GP1's mean height, the planner
+            chose) and the unit probe direction d. The contact's depth along d comes out of
+            the same press as the reading (soft pads read deeper than hard inclusions: 20.3
+            against 19.3 mm on the phantom, whose top is at 20.0 mm), so with ``contact`` GP2
+            can learn hardness from the height; the target lies on the surface the map is
+            predicted on. GP1, the refined cloud and the map's T2 keep the contact either way.
     """
 
     def __init__(
@@ -271,6 +285,7 @@ class TwoLayerGpPlanner:
         integration_points: int = INTEGRATION_POINTS,
         hardness_restarts: int = HARDNESS_RESTARTS,
         hardness_length_floor: float | Sequence[float] | None = None,
+        hardness_inputs: str = "contact",
     ) -> None:
         if (
             isinstance(integration_points, bool)
@@ -289,6 +304,11 @@ class TwoLayerGpPlanner:
                 raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
         if num1 + num2 == 0:
             raise ValueError("num1 + num2 must be at least 1")
+        if hardness_inputs not in HARDNESS_INPUTS:
+            raise ValueError(
+                f"unknown hardness_inputs {hardness_inputs!r}; expected one of {HARDNESS_INPUTS}"
+            )
+        self.hardness_inputs = hardness_inputs
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
         if engine not in ENGINES:
@@ -629,6 +649,9 @@ class TwoLayerGpPlanner:
             self._refined.apply_probe(j, target.direction, contact)
             if target.direction == "z-":
                 self._gp1.add(contact[:2], contact[2], lazy=True)
+        if self.hardness_inputs == "target":
+            d = direction_vector(target.direction)
+            contact = contact - float(np.dot(contact - target.point, d)) * d
         self._gp2.add(contact, hardness)
 
     def predict_hardness(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
