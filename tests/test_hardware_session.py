@@ -214,9 +214,12 @@ def _ball_gap(q) -> float:
     return float(X[2, 3] - 0.0025 - (CENTER_W[2] + HALF[2]))
 
 
-def _inject_on_approach(fake, log, completed: int, kind: str | None, stop: threading.Event):
+def _inject_on_approach(
+    fake, log, completed: int, kind: str | None, stop: threading.Event, stall: float = 0.0
+):
     """Once ``completed`` probes are logged and the ball is approaching the block top (moving,
-    1-8 mm above it), injects ``kind`` into the fake; returns a dict with its time."""
+    1-8 mm above it), holds this process's GIL for ``stall`` s (if > 0), then injects ``kind``
+    into the fake; returns a dict with its time (and the longest gap the stall saw)."""
     injected: dict = {}
 
     def watch():
@@ -225,6 +228,8 @@ def _inject_on_approach(fake, log, completed: int, kind: str | None, stop: threa
             state = fake.state()
             moving = np.max(np.abs(state["qd"])) > 1e-5
             if done and moving and 0.001 < _ball_gap(state["q"]) < 0.008:
+                if stall > 0.0:
+                    injected["stall"] = hold_gil(stall)
                 injected["t"] = fake.fault(kind) if kind else time.monotonic()
                 return
             time.sleep(0.01)
@@ -323,21 +328,7 @@ def test_a_stall_then_a_silent_controller_mid_approach_is_a_fault_not_no_contact
     out = tmp_path / "session"
     log = out / "probes.jsonl"
     stop = threading.Event()
-    injected: dict = {}
-
-    def watch():
-        while not stop.is_set():
-            done = log.exists() and len(log.read_text().splitlines()) >= 1
-            state = fake.state()
-            moving = np.max(np.abs(state["qd"])) > 1e-5
-            if done and moving and 0.001 < _ball_gap(state["q"]) < 0.008:
-                injected["stall"] = hold_gil(STALL_S)
-                injected["t"] = fake.fault("silent")
-                return
-            time.sleep(0.01)
-
-    watcher = threading.Thread(target=watch, daemon=True)
-    watcher.start()
+    injected, watcher = _inject_on_approach(fake, log, 1, "silent", stop, stall=STALL_S)
     try:
         with time_limit(150):
             code = main(_argv(scenario(), out, "--num1", "2", "--num2", "0", "--yes"))
