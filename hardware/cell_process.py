@@ -69,20 +69,11 @@ SPAWN_ALLOWANCE = 10.0
 #: How long ``close`` waits for the child to stop the script and disconnect (s).
 CLOSE_TIMEOUT = 5.0
 DASHBOARD_STOP_TIMEOUT = 0.5
-#: How long the parent waits for a gone child's exit status (s); see :func:`exit_status`.
+#: How long a failed send waits for the monitor to read the gone child's exit status (s).
 REAP_TIMEOUT = 1.0
 #: A robot sample older than this when the parent reads it (s) means the child is alive but
 #: hung (it publishes every PUBLISH_PERIOD): the parent latches ``cell_process_hung``.
 HUNG_LIMIT = 0.5
-
-
-def exit_status(process: multiprocessing.process.BaseProcess, timeout: float) -> int | None:
-    """The exit code of ``process`` once it is gone, waiting up to ``timeout`` s for it; None
-    if it still runs then. Its sentinel is ready when the kernel has closed the child's files,
-    which comes before the exit status can be read: ``exitcode`` right after the sentinel read
-    None in 17 of 30 SIGKILLs of a 200 MB child here, and the death went unreported."""
-    process.join(timeout)
-    return process.exitcode
 
 
 def _picklable(error: BaseException) -> BaseException:
@@ -216,6 +207,8 @@ class CellProcess:
         self._conn = None
         self._shared: SharedState | None = None
         self._monitor: threading.Thread | None = None
+        #: Set by the monitor once it has read the gone child's exit status (it alone reaps).
+        self._reaped = threading.Event()
         self._lock = threading.Lock()
         self._closing = False
         self._died: tuple[FaultError, float] | None = None
@@ -302,13 +295,20 @@ class CellProcess:
         return f"exit code {code}"
 
     def _watch(self) -> None:
+        """The monitor thread, the only one that reaps the child while it runs. The sentinel is
+        ready when the kernel has closed the child's files, before its exit status can be read
+        (``exitcode`` right after the sentinel read None in 17 of 30 SIGKILLs of a 200 MB child
+        here), so it waits for the status, then latches. A second thread reading ``exitcode``
+        (a ``waitpid``) races it: the loser's ``waitpid`` finds no child and reads None, and a
+        failed send raised BrokenPipeError, not ``cell_process_died`` (one ``make test`` run)."""
         multiprocessing.connection.wait([self._process.sentinel])
-        exit_status(self._process, REAP_TIMEOUT)
+        self._process.join()
+        self._reaped.set()
         self._check_alive()
 
     def _check_alive(self) -> None:
         """Latches ``cell_process_died`` and stops the arm over the dashboard if it died."""
-        if self._closing or self._process.exitcode is None:
+        if self._closing or not self._reaped.is_set():
             return
         self._latch_here(
             "cell_process_died", f"the cell process ended unexpectedly ({self._exit_text()})"
@@ -347,8 +347,11 @@ class CellProcess:
     @property
     def exit_code(self) -> int | None:
         """The child's exit code (0 after a clean ``close``; -N if killed by signal N), or
-        None while it runs."""
-        return None if self._process is None else self._process.exitcode
+        None while it runs. Read once the monitor has reaped the child (or ``close`` has): a
+        ``waitpid`` here would race the monitor's (:meth:`_watch`)."""
+        if self._process is None or not (self._reaped.is_set() or self._closing):
+            return None
+        return self._process.exitcode
 
     def _latched(self) -> tuple[FaultError, float] | None:
         if self._shared is None:
@@ -424,7 +427,13 @@ class CellProcess:
         try:
             self._conn.send(message)
         except OSError:  # the child's end of the pipe is closed: it is gone or going
-            exit_status(self._process, REAP_TIMEOUT)
+            if self._closing:
+                raise
+            self._reaped.wait(REAP_TIMEOUT)
             self._check_alive()
             self._raise_fault()
-            raise
+            self._latch_here(
+                "cell_process_died",
+                "the cell process closed its end of the command pipe (no exit status yet)",
+            )
+            self._raise_fault()

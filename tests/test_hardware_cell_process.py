@@ -39,7 +39,7 @@ from fakes.harness import (
     time_limit,
 )
 
-from hardprobe.hardware.cell_process import CellProcess, _command_loop, exit_status
+from hardprobe.hardware.cell_process import CellProcess, _command_loop
 from hardprobe.hardware.config import HardwareConfig
 from hardprobe.hardware.faults import FaultError
 from hardprobe.hardware.shared_state import SharedState
@@ -199,8 +199,21 @@ def test_the_parent_dying_stops_the_arm_and_ends_the_child(fake, timing, stalls,
     assert _exited(child)
 
 
-def test_the_child_dying_is_reported_and_the_parent_halts_the_arm(fake, cell, stalls):
+def test_the_child_dying_is_reported_and_the_parent_halts_the_arm(fake, cell, stalls, monkeypatch):
+    """The servo thread gets ``cell_process_died`` and only the monitor thread reaps the child:
+    a second ``waitpid`` (``exitcode`` read elsewhere) raced the monitor's, and one ``make
+    test`` run's servo thread got BrokenPipeError instead (the monitor stopped the arm 7 ms
+    after the kill)."""
     errors: list[FaultError] = []
+    reapers: list[str] = []  # the thread of every waitpid on the child
+    waitpid = os.waitpid
+
+    def recorded_waitpid(pid: int, options: int):
+        if pid == cell.pid:
+            reapers.append(threading.current_thread().name)
+        return waitpid(pid, options)
+
+    monkeypatch.setattr(os, "waitpid", recorded_waitpid)
     with time_limit(20):
         thread = servo_until_fault(cell, np.array(Q0), errors, PERIOD)
         fake.wait_for("moving", EVENT_WAIT)
@@ -222,27 +235,7 @@ def test_the_child_dying_is_reported_and_the_parent_halts_the_arm(fake, cell, st
     with pytest.raises(FaultError, match="cell_process_died"):
         cell.sample()
     assert cell.exit_code == -signal.SIGKILL
-
-
-def _hold_memory_and_sleep() -> None:
-    """A child with 200 MB to free: its exit status came after its sentinel in 17 of 30
-    SIGKILLs here."""
-    _ballast = bytearray(200_000_000)
-    time.sleep(60)
-
-
-def test_a_killed_childs_exit_status_is_read_once_its_sentinel_is_ready():
-    """The parent's monitor sees the child's sentinel before the kernel has its exit status
-    (CI under load: the cell process's SIGKILL went unreported, no dashboard stop);
-    ``exit_status`` waits for it. Without the wait, ``exitcode`` read None in 17 of 30 here."""
-    ctx = mp.get_context("spawn")
-    for _ in range(8):
-        child = ctx.Process(target=_hold_memory_and_sleep, daemon=True)
-        child.start()
-        time.sleep(0.5)
-        os.kill(child.pid, signal.SIGKILL)
-        mp.connection.wait([child.sentinel])
-        assert exit_status(child, 5.0) == -signal.SIGKILL
+    assert reapers and set(reapers) == {"cell-monitor"}, reapers
 
 
 def test_a_hung_child_is_reported_and_the_parent_halts_the_arm(fake, cell, stalls):
