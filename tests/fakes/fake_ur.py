@@ -173,38 +173,59 @@ class Controller:
         self.stale_snapshot = None
         self.block = block
         self.unlock_requests = 0
+        self._pose_key: tuple[bytes, bytes] | None = None
+        self._pose: list[float] = []
+        self._getters = self._output_getters()
 
     # --- state for RTDE outputs -------------------------------------------------------------
-    def outputs(self) -> dict:
-        running = self.runtime_state == RUNTIME_PLAYING
-        status = 1 | (2 if running else 0)  # power on, program running
-        pose = kin.tcp_pose(self.q, self.tcp)
-        return {
-            "timestamp": time.monotonic() - self.t0,
-            "target_q": list(self.q),
-            "actual_q": list(self.q),
-            "target_qd": list(self.qd),
-            "actual_qd": list(self.qd),
-            "actual_TCP_pose": list(pose),
-            "target_TCP_pose": list(pose),
-            "robot_mode": ROBOT_MODE_RUNNING,
-            "joint_mode": [253] * 6,
-            "safety_mode": self.safety_mode,
-            "safety_status": self.safety_mode,
-            "runtime_state": self.runtime_state,
-            "robot_status_bits": status,
-            "safety_status_bits": self.safety_bits,
-            "speed_scaling": 1.0,
-            "target_speed_fraction": 1.0,
-            "actual_main_voltage": 48.0,
-            "actual_robot_voltage": 48.0,
-            "joint_temperatures": [30.0] * 6,
-            "actual_joint_voltage": [48.0] * 6,
-            "payload": self.payload[0],
-            "payload_cog": list(self.payload[1]),
-            **{f"output_int_register_{i}": v for i, v in enumerate(self.out_int)},
-            **{f"output_double_register_{i}": v for i, v in enumerate(self.out_double)},
+    def _output_getters(self) -> dict:
+        """One function per RTDE output field the fake reports, read when a packet is built."""
+        pose = self._tcp_pose
+        fields = {
+            "timestamp": lambda: time.monotonic() - self.t0,
+            "target_q": lambda: list(self.q),
+            "actual_q": lambda: list(self.q),
+            "target_qd": lambda: list(self.qd),
+            "actual_qd": lambda: list(self.qd),
+            "actual_TCP_pose": pose,
+            "target_TCP_pose": pose,
+            "robot_mode": lambda: ROBOT_MODE_RUNNING,
+            "joint_mode": lambda: [253] * 6,
+            "safety_mode": lambda: self.safety_mode,
+            "safety_status": lambda: self.safety_mode,
+            "runtime_state": lambda: self.runtime_state,
+            # power on, and program running while it plays
+            "robot_status_bits": lambda: 1 | (2 if self.runtime_state == RUNTIME_PLAYING else 0),
+            "safety_status_bits": lambda: self.safety_bits,
+            "speed_scaling": lambda: 1.0,
+            "target_speed_fraction": lambda: 1.0,
+            "actual_main_voltage": lambda: 48.0,
+            "actual_robot_voltage": lambda: 48.0,
+            "joint_temperatures": lambda: [30.0] * 6,
+            "actual_joint_voltage": lambda: [48.0] * 6,
+            "payload": lambda: self.payload[0],
+            "payload_cog": lambda: list(self.payload[1]),
         }
+        for i in range(len(self.out_int)):
+            fields[f"output_int_register_{i}"] = lambda i=i: self.out_int[i]
+            fields[f"output_double_register_{i}"] = lambda i=i: self.out_double[i]
+        return fields
+
+    def _tcp_pose(self) -> list[float]:
+        """The TCP pose (base frame, m and axis-angle rad), computed once per joint state and
+        TCP offset: two 500 Hz streams read it between the arm's 2 ms steps."""
+        key = (self.q.tobytes(), self.tcp.tobytes())
+        if key != self._pose_key:
+            self._pose_key, self._pose = key, list(kin.tcp_pose(self.q, self.tcp))
+        return self._pose
+
+    def outputs(self, names: list[str] | None = None) -> dict:
+        """The output fields ``names`` (a recipe's; None: every field the fake reports) by name,
+        as the controller reports them now; a name it does not report is left out."""
+        getters = self._getters
+        if names is None:
+            return {n: get() for n, get in getters.items()}
+        return {n: getters[n]() for n in names if n in getters}
 
     def set_input(self, name: str, value) -> None:
         if name.startswith("input_int_register_"):
@@ -659,13 +680,14 @@ class Server:
                 time.sleep(max(0.0, next_t - time.monotonic()))
                 if not out["started"] or self.silent:
                     continue
-                with self.ctrl.lock:
-                    values = self.ctrl.outputs()
                 if self.stale:
-                    if self.ctrl.stale_snapshot is None:
-                        self.ctrl.stale_snapshot = values
+                    with self.ctrl.lock:
+                        if self.ctrl.stale_snapshot is None:
+                            self.ctrl.stale_snapshot = self.ctrl.outputs()
                     values = self.ctrl.stale_snapshot
                 else:
+                    with self.ctrl.lock:
+                        values = self.ctrl.outputs(out["names"])
                     self.ctrl.stale_snapshot = None
                 if self.lagging:
                     backlog.append(values)
