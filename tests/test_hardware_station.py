@@ -243,8 +243,8 @@ def test_a_stepped_press_through_the_station_measures_the_block_hardness(cloud_f
                 ctx = diagram.GetSubsystemContext(st, sim.get_context())
                 forces.append(st.GetOutputPort("stylus.force").Eval(ctx)[0])
         fit = fit_slope(depths * 1e3, forces)
-        assert fit.slope == pytest.approx(0.3, rel=0.05)
-        assert fit.r2 > 0.99
+        assert fit.slope == pytest.approx(0.3, rel=0.05), forces
+        assert fit.r2 > 0.99, forces
         assert st.GetOutputPort("hardware.fault").Eval(ctx) == ""
     finally:
         station.close()

@@ -93,6 +93,12 @@ INTEGRATION_POINTS = 64
 #: Extra random starts of GP2's hyperparameter search per fit.
 HARDNESS_RESTARTS = 0
 
+#: Side (m) of the x-y cells GP1's raw top points are pooled in (``height_bin``). 3 mm is far
+#: under GP1's fitted length scale (tens of mm): on the raw steak its posterior at E1 stays within
+#: 0.01 um (mean) and 1e-9 (std, relative) of the exact one, and the planner's start falls from
+#: ~2.8 to ~0.8 CPU s (issue 13, docs/measurements.md).
+HEIGHT_BIN = 0.003
+
 #: Fewest top-surface points GP1 is willing to start from.
 MIN_TOP_POINTS = 3
 
@@ -247,7 +253,7 @@ class TwoLayerGpPlanner:
             default) keeps the data-derived lower bound alone.
         height_bin: GP1's raw top points are pooled in x-y cells of this side (m) before its
             posterior is factored (:class:`~hardprobe.planning.layers.HeightLayer`'s
-            ``bin_size``); None factors every point.
+            ``bin_size``; default ``HEIGHT_BIN``); None factors every point.
         hardness_inputs: where GP2 puts a probe's reading, one of ``HARDNESS_INPUTS``.
             ``contact`` (the default): at the penetration-corrected contact point p_WC (m,
             world frame). ``target``: at the contact with its coordinate along the probe line
@@ -288,7 +294,7 @@ class TwoLayerGpPlanner:
         integration_points: int = INTEGRATION_POINTS,
         hardness_restarts: int = HARDNESS_RESTARTS,
         hardness_length_floor: float | Sequence[float] | None = None,
-        height_bin: float | None = None,
+        height_bin: float | None = HEIGHT_BIN,
         hardness_inputs: str = "contact",
     ) -> None:
         if (
