@@ -51,6 +51,9 @@ def test_bad_options_raise_clear_errors(kernel):
         (dict(hardness_length_floor=(0.0, 0.01)), "hardness_length_floor"),
         (dict(hardness_length_floor=-0.01), "hardness_length_floor"),
         (dict(hardness_inputs="surface"), "unknown hardness_inputs"),
+        (dict(feature_radius=0.0), "feature_radius"),
+        (dict(feature_radius=float("nan")), "feature_radius"),
+        (dict(hardness_noise_max=-0.1), "noise_max"),
         (dict(directions=["z-"] * 3), "one entry per cloud point"),
         (dict(directions=["up"] * CLOUD.shape[0]), "unknown probe directions"),
     ):

@@ -46,13 +46,15 @@ def learn_kernel(
     max_points: int = 500,
     seed: int = 0,
     n_restarts: int = 0,
-) -> Kernel:
+    return_likelihood: bool = False,
+) -> Kernel | tuple[Kernel, float]:
     """Fit ``kernel``'s hyperparameters by scikit-learn's marginal-likelihood optimiser.
 
     At most ``max_points`` rows are used, drawn without replacement with ``seed``, because
     the optimiser costs O(n^3) per iteration (docs/design.md §6). Returns the fitted kernel.
     The bounds are part of the model, so a hyperparameter ending on one (common with a
-    handful of probes) is accepted without scikit-learn's ConvergenceWarning.
+    handful of probes) is accepted without scikit-learn's ConvergenceWarning. With
+    ``return_likelihood`` also the fit's log marginal likelihood (of the rows it used).
     """
     X = np.asarray(X, dtype=float)
     y = np.asarray(y, dtype=float).reshape(-1)
@@ -72,6 +74,8 @@ def learn_kernel(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         gpr.fit(X, y)
+    if return_likelihood:
+        return gpr.kernel_, float(gpr.log_marginal_likelihood_value_)
     return gpr.kernel_
 
 

@@ -188,21 +188,23 @@ def _median_spacing(points: np.ndarray) -> float:
     return float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
 
 
-def hardness_kernel_init(bounds: np.ndarray, kind: str = "rbf") -> Kernel:
+def hardness_kernel_init(bounds: np.ndarray, kind: str = "rbf", noise_max: float = 1.0) -> Kernel:
     """Starting point and bounds of GP2's hyperparameter search (scaled units).
 
     Per-axis (ARD) length scales in the principal axes within ``bounds`` (3, 2), starting at
     each pair's geometric mean. The signal variance is at most 4 (a prior std of two spreads
     of the probes' ln k): two clusters of probes a factor 100 apart were otherwise fitted by
     the bound of 1000 with a long length scale, and the lognormal mean away from the probes
-    reached 1e21 N/mm (cosmetic bag, ``travel``, seed 3 of the benchmark).
+    reached 1e21 N/mm (cosmetic bag, ``travel``, seed 3 of the benchmark). The white
+    noise is at most ``noise_max`` (scaled variance, at least twice its 1e-4 floor).
     """
     if kind not in HARDNESS_KERNELS:
         raise ValueError(f"unknown hardness kernel {kind!r}; expected one of {HARDNESS_KERNELS}")
     bounds = np.asarray(bounds, dtype=float)
     start = np.sqrt(bounds[:, 0] * bounds[:, 1])
     shape = RBF(start, bounds) if kind == "rbf" else Matern(start, bounds, nu=2.5)
-    return ConstantKernel(0.5, (1e-3, 4.0)) * shape + WhiteKernel(0.5, (1e-4, 1.0))
+    high = max(min(float(noise_max), 1.0), 2e-4)
+    return ConstantKernel(0.5, (1e-3, 4.0)) * shape + WhiteKernel(min(0.5, high), (1e-4, high))
 
 
 class HardnessLayer:
@@ -235,6 +237,21 @@ class HardnessLayer:
         kernel: ``rbf`` or ``matern52``.
         length_floor: (3,) shortest length scale per principal axis (m), or None for the
             data-derived bounds of :func:`length_scale_bounds` alone.
+        warm_start: each fit after the first also starts the search from the previous fit's
+            hyperparameters (clipped to the new bounds) and keeps whichever of the two ends
+            has the larger log marginal likelihood. The previous fit is the one at
+            c - ``relearn_every`` probes, computed first if it was not queried, so the
+            model stays a function of the first c probes alone.
+            Off by default: from the fixed start alone the search can end in a flat
+            large-noise optimum that smooths every hard probe away (the phantom, issue 12
+            round 10: noise 0.65-0.98 of the normalised variance, x-y length scales at their
+            upper bound, after a fit five probes earlier with noise 0.09).
+        noise_max: the largest std (natural-log units, ln k) of a reading about the map
+            that the white-noise term may take, or None (the default) for the scaled
+            variance's bound of 1 (all the probes' spread). It is the spread of repeated
+            readings of one place, a property of the probe, not of the object: with it the
+            marginal likelihood cannot explain a few hard probes in a soft pad as noise
+            (the phantom's large-noise optimum).
     """
 
     def __init__(
@@ -249,6 +266,8 @@ class HardnessLayer:
         backend: Backend = IncrementalGp,
         kernel: str = "rbf",
         length_floor: np.ndarray | None = None,
+        warm_start: bool = False,
+        noise_max: float | None = None,
     ) -> None:
         if kernel not in HARDNESS_KERNELS:
             raise ValueError(
@@ -266,6 +285,10 @@ class HardnessLayer:
         self._backend = backend
         self._candidates = scaler.xyz(candidates)
         self._kind = kernel
+        self._warm_start = bool(warm_start)
+        if noise_max is not None and not (np.isfinite(noise_max) and noise_max > 0.0):
+            raise ValueError(f"noise_max must be > 0 (natural-log units) or None, got {noise_max}")
+        self._noise_max = noise_max
         self._floor = (
             None if length_floor is None else np.asarray(length_floor, float) / scaler.extent
         )
@@ -295,17 +318,37 @@ class HardnessLayer:
     def _kernel(self, c: int, output: OutputScaler) -> Kernel:
         if c not in self._kernels:
             X = np.array(self._X[:c])
-            self._kernels[c] = learn_kernel(
-                X,
-                output.forward(np.array(self._y[:c])),
-                hardness_kernel_init(
-                    length_scale_bounds(self._candidates, X, self._floor), self._kind
-                ),
-                max_points=c,
-                seed=self._seed,
-                n_restarts=self._n_restarts,
+            y = output.forward(np.array(self._y[:c]))
+            high = 1.0 if self._noise_max is None else (self._noise_max / output.scale) ** 2
+            start = hardness_kernel_init(
+                length_scale_bounds(self._candidates, X, self._floor), self._kind, high
             )
+            starts = [start]
+            previous = c - self.relearn_every
+            if self._warm_start and previous >= self.min_learn_points:
+                earlier = self._kernel(previous, self._output(previous))
+                theta = np.clip(earlier.theta, *start.bounds.T)
+                starts.append(start.clone_with_theta(theta))
+            fits = [
+                learn_kernel(
+                    X,
+                    y,
+                    k,
+                    max_points=c,
+                    seed=self._seed,
+                    n_restarts=self._n_restarts,
+                    return_likelihood=True,
+                )
+                for k in starts
+            ]
+            self._kernels[c] = max(fits, key=lambda fit: fit[1])[0]
         return self._kernels[c]
+
+    def _output(self, c: int) -> OutputScaler:
+        """The output normalisation of the first c probes: their median ln k and spread."""
+        y = np.array(self._y[:c])
+        spread = OutputScaler.from_values(y, min_scale=1e-6, fallback=1.0).scale
+        return OutputScaler(float(np.median(y)), spread)
 
     def _gp(self) -> tuple[OutputScaler, IncrementalGp]:
         if self.n_train == 0:
@@ -313,9 +356,7 @@ class HardnessLayer:
         c = self.learned_at()
         key = self.n_train if c is None else c
         if self._model is None or self._model[0] != key:
-            y = np.array(self._y[:key])
-            spread = OutputScaler.from_values(y, min_scale=1e-6, fallback=1.0).scale
-            output = OutputScaler(float(np.median(y)), spread)
+            output = self._output(key)
             kernel = default_hardness_kernel() if c is None else self._kernel(c, output)
             gp = self._backend(
                 kernel,

@@ -77,6 +77,9 @@ from hardprobe.planning.strategies import (
     STRATEGIES,
     Posterior,
     TravelModel,
+    boundary_turn,
+    covering_lattice,
+    lattice_pick,
     pick,
 )
 from hardprobe.planning.surface import top_surface_mask
@@ -258,6 +261,27 @@ class TwoLayerGpPlanner:
             against 19.3 mm on the phantom, whose top is at 20.0 mm), so with ``contact`` GP2
             can learn hardness from the height; the target lies on the surface the map is
             predicted on. GP1, the refined cloud and the map's T2 keep the contact either way.
+        feature_radius: radius (m, in x-y) of the smallest feature on the top surface (e.g. a
+            phantom's inclusion) the exploration must not miss, or None (the default: off).
+            With a ``hybrid`` strategy, the space-filling turns of both phases (not the
+            boundary turns) first take the nodes of a hexagonal lattice of covering radius
+            ``feature_radius`` (spacing sqrt(3) ``feature_radius``) over the ``z-`` candidates
+            at least ``feature_radius`` inside the object's outline, where such a feature's
+            centre can lie (:func:`~hardprobe.planning.strategies.covering_lattice`), the
+            open node farthest from every probe first, each pressed at the eligible ``z-``
+            candidate nearest it; once every node has a probe within ``feature_radius / 2``
+            the strategy's own rule takes over. So every feature at least this large, anywhere
+            on the top, gets a probe within ``feature_radius`` of its centre if the budget
+            covers the lattice: about (top area) / (2.6 ``feature_radius``^2) probes, 35 for
+            10 mm on the phantom's 111 x 67 mm of ``z-`` candidates.
+        hardness_warm_start: GP2's hyperparameter fits after the first also start from the
+            previous fit and keep the larger marginal likelihood
+            (:class:`~hardprobe.planning.layers.HardnessLayer`'s ``warm_start``); off by
+            default.
+        hardness_noise_max: the largest white-noise std GP2 may fit, in ln k (natural-log
+            units; 0.1 is a reading's 10 % repeatability), or None (the default: up to the
+            probes' whole spread) (:class:`~hardprobe.planning.layers.HardnessLayer`'s
+            ``noise_max``).
     """
 
     def __init__(
@@ -290,6 +314,9 @@ class TwoLayerGpPlanner:
         hardness_length_floor: float | Sequence[float] | None = None,
         height_bin: float | None = None,
         hardness_inputs: str = "contact",
+        feature_radius: float | None = None,
+        hardness_warm_start: bool = False,
+        hardness_noise_max: float | None = None,
     ) -> None:
         if (
             isinstance(integration_points, bool)
@@ -324,6 +351,13 @@ class TwoLayerGpPlanner:
         ):
             if value is not None and not value > 0.0:
                 raise ValueError(f"{name} must be > 0 or None, got {value}")
+        if feature_radius is not None and not (
+            np.isfinite(feature_radius) and feature_radius > 0.0
+        ):
+            raise ValueError(
+                f"feature_radius must be a length > 0 (m) or None, got {feature_radius}"
+            )
+        self.feature_radius = None if feature_radius is None else float(feature_radius)
         if hardness_length_floor is not None:
             floor = np.asarray(hardness_length_floor, dtype=float).reshape(-1)
             if floor.size == 1:
@@ -414,8 +448,18 @@ class TwoLayerGpPlanner:
             backend=backend,
             kernel=hardness_kernel,
             length_floor=hardness_length_floor,
+            warm_start=hardness_warm_start,
+            noise_max=hardness_noise_max,
         )
         self._refined = RefinedCloud(self._cloud)
+        self._lattice = np.zeros((0, 2))
+        if self.feature_radius is not None:
+            from_above = self._ok2 & (self._dirs2 == "z-")
+            xy = self._cloud[from_above, :2] if np.any(from_above) else self._e1[self._ok1]
+            inner = distance_to_outline(xy, object_outline(self._cloud)) >= self.feature_radius
+            self._lattice = covering_lattice(
+                xy[inner] if np.any(inner) else xy, self.feature_radius
+            )
         firsts = np.flatnonzero(self._first)
         self._integration = firsts[farthest_points(self._cloud[firsts], int(integration_points))]
         top_rows = np.flatnonzero(self._top)
@@ -524,18 +568,20 @@ class TwoLayerGpPlanner:
             directions = self._dirs2
         if latent is not None and self._stopped(phase, latent, eligible):
             return "stop_std"
-        j = pick(
-            self.strategy,
-            std=std,
-            posterior=posterior,
-            eligible=eligible,
-            positions=positions,
-            directions=directions,
-            probed=self._probed_points(),
-            previous=self._previous(),
-            rng=self._rng,
-            travel=self._travel,
-        )
+        j = self._lattice_turn(posterior, positions, directions, eligible)
+        if j is None:
+            j = pick(
+                self.strategy,
+                std=std,
+                posterior=posterior,
+                eligible=eligible,
+                positions=positions,
+                directions=directions,
+                probed=self._probed_points(),
+                previous=self._previous(),
+                rng=self._rng,
+                travel=self._travel,
+            )
         target = ProbeTarget(
             index=len(self._measurements),
             phase=phase,
@@ -545,6 +591,24 @@ class TwoLayerGpPlanner:
             surface_std=self._surface_std(phase, j, positions[j], str(directions[j]), height_std),
         )
         return target, j
+
+    def _lattice_turn(
+        self,
+        posterior: Posterior | None,
+        positions: np.ndarray,
+        directions: np.ndarray,
+        eligible: np.ndarray,
+    ) -> int | None:
+        """The ``feature_radius`` lattice's next candidate on a ``hybrid`` strategy's
+        space-filling turn, or None (no lattice, a boundary turn, or every node covered)."""
+        if self._lattice.shape[0] == 0 or self.strategy not in HARDNESS_PHASE1:
+            return None
+        if boundary_turn(posterior):
+            return None
+        from_above = eligible & (directions == "z-")
+        return lattice_pick(
+            self._lattice, self.feature_radius, positions, from_above, self._probed_points()
+        )
 
     def _posterior(self, mean: np.ndarray, std: np.ndarray, rows: np.ndarray | None) -> Posterior:
         """GP2's posterior at the candidates (the cloud, or the cloud ``rows`` nearest E1),

@@ -237,6 +237,87 @@ def boundary_score(
     return score
 
 
+def boundary_turn(posterior: Posterior | None) -> bool:
+    """Whether a ``hybrid`` strategy's next probe is a boundary (straddle) turn: it has seen
+    two materials (the hardest probe ``HYBRID_CONTRAST`` above the median) and it is the
+    ``HYBRID_EVERY``-th answered target. The other turns fill space."""
+    if posterior is None:
+        return False
+    turn = posterior.probes % HYBRID_EVERY == HYBRID_EVERY - 1
+    return bool(posterior.high - posterior.base >= HYBRID_CONTRAST and turn)
+
+
+def covering_lattice(xy: np.ndarray, radius: float, offsets: int = 6) -> np.ndarray:
+    """(k, 2) rows of ``xy`` (m) forming a hexagonal lattice whose covering radius over the
+    points is about ``radius`` (m): every point lies within ``radius`` of a lattice node.
+
+    The lattice has spacing sqrt(3) ``radius`` (rows 1.5 ``radius`` apart), its rows along
+    the points' major principal axis in x-y; of ``offsets`` x ``offsets`` shifts of it within
+    one cell, the one whose Voronoi cells contain points in the fewest nodes is kept. Each
+    kept node is replaced by the point nearest it, so the nodes are points that can be probed.
+    A hexagonal lattice is the thinnest covering of the plane by discs: 2.6 ``radius``^2 of
+    area a node, against about twice the nodes for farthest-point sampling to the same radius
+    (measured on the phantom's top: 35 against 66 for 10 mm).
+    """
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if not radius > 0.0:
+        raise ValueError(f"radius must be > 0 (m), got {radius}")
+    if xy.shape[0] == 0:
+        return xy.copy()
+    centre = xy.mean(axis=0)
+    q = xy - centre
+    if xy.shape[0] >= 3:
+        _, vectors = np.linalg.eigh(q.T @ q)
+        q = q @ vectors[:, ::-1]
+    a, h = np.sqrt(3.0) * radius, 1.5 * radius
+    lo, hi = q.min(axis=0) - a, q.max(axis=0) + a
+    best: tuple[int, np.ndarray] | None = None
+    for ox in np.arange(offsets) / offsets * a:
+        for oy in np.arange(offsets) / offsets * 2.0 * h:
+            grid = np.array(
+                [
+                    [x, y]
+                    for k, y in enumerate(np.arange(lo[1] + oy, hi[1], h))
+                    for x in np.arange(lo[0] + ox + 0.5 * a * (k % 2), hi[0], a)
+                ]
+            )
+            kept = np.unique(cKDTree(grid).query(q)[1])
+            if best is None or kept.size < best[0]:
+                best = (kept.size, grid[kept])
+    rows = np.unique(cKDTree(q).query(best[1])[1])
+    return xy[rows]
+
+
+def lattice_pick(
+    nodes: np.ndarray,
+    radius: float,
+    positions: np.ndarray,
+    eligible: np.ndarray,
+    probed: np.ndarray,
+) -> int | None:
+    """The candidate for the next open node of a :func:`covering_lattice`, or None when every
+    node is covered.
+
+    A node is open while no probe target lies within ``radius / 2`` of it in x-y. The next
+    one is the open node farthest in x-y from every probe (nearest the nodes' centroid
+    before any probe), so a budget that ends half way leaves the probes spread evenly; its
+    candidate is the ``eligible`` one (of the (m, 3) ``positions``, all pressed from above)
+    nearest it in x-y. Ties go to the lowest index.
+    """
+    if nodes.shape[0] == 0 or not np.any(eligible):
+        return None
+    if probed.shape[0]:
+        gap = cKDTree(probed[:, :2]).query(nodes)[0]
+        open_ = gap > 0.5 * radius
+        if not np.any(open_):
+            return None
+        node = nodes[first_max(gap, open_)]
+    else:
+        centred = -np.linalg.norm(nodes - nodes.mean(axis=0), axis=1)
+        node = nodes[first_max(centred, np.ones(nodes.shape[0], dtype=bool))]
+    return first_max(-np.linalg.norm(positions[:, :2] - node, axis=1), eligible)
+
+
 def phase2_score(
     strategy: str, posterior: Posterior, eligible: np.ndarray | None = None
 ) -> np.ndarray:
@@ -248,9 +329,8 @@ def phase2_score(
     if strategy == "straddle":
         return STRADDLE_BETA_SQRT * s - np.abs(mu - posterior.level)
     if strategy in ("hybrid", "hybrid_ivr", "hybrid_tivr"):
-        turn = posterior.probes % HYBRID_EVERY == HYBRID_EVERY - 1
         level = 0.5 * (posterior.base + posterior.high)
-        if posterior.high - posterior.base >= HYBRID_CONTRAST and turn:
+        if boundary_turn(posterior):
             if strategy == "hybrid_tivr":
                 return boundary_score(posterior, level, eligible)
             return STRADDLE_BETA_SQRT * s - np.abs(mu - level)
