@@ -145,3 +145,27 @@ def test_noise_max_bounds_the_fitted_noise_in_ln_k():
     assert _noise_std(capped) <= 0.1 * (1 + 1e-6)
     with pytest.raises(ValueError, match="noise_max"):
         _layer(noise_max=0.0)
+
+
+def test_lateral_z_floor_is_the_lateral_candidates_span_at_most_the_inset():
+    steak = SyntheticSteak(height=0.05)
+    cloud = steak.sample(1500, noise=NOISE, seed=8)
+    planner = TwoLayerGpPlanner(cloud, 3, 10, "paper", 8, hardness_z_floor="lateral", **OPTIONS)
+    dirs = planner.directions
+    lateral = planner.candidate_mask(2) & np.array([d not in (None, "z-") for d in dirs])
+    assert np.count_nonzero(lateral) > 10
+    span = float(np.ptp(cloud[lateral, 2]))
+    expected = min(planner.edge_inset, span)
+    assert expected > 0.003
+    np.testing.assert_allclose(planner.hardness_length_floor, [0.0, 0.0, expected])
+    run_session(planner, steak, seed=8)
+    extent = InputScaler.from_cloud(cloud).extent
+    assert planner._gp2.kernel.k1.k2.length_scale[2] >= expected / extent - 1e-9
+    # Only z- candidates: no lateral span, no floor beyond the data's own.
+    top_only = [d if d in (None, "z-") else None for d in dirs]
+    flat = TwoLayerGpPlanner(
+        cloud, 3, 10, "paper", 8, directions=top_only, hardness_z_floor="lateral", **OPTIONS
+    )
+    np.testing.assert_allclose(flat.hardness_length_floor, [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="unknown hardness_z_floor"):
+        TwoLayerGpPlanner(cloud, 3, 10, hardness_z_floor="top", **OPTIONS)

@@ -205,6 +205,9 @@ def _validated_directions(directions: Sequence[str | None], n: int) -> np.ndarra
     return dirs
 
 
+HARDNESS_Z_FLOORS = ("lateral",)
+"""Values of :class:`TwoLayerGpPlanner`'s ``hardness_z_floor`` (besides None)."""
+
 HARDNESS_INPUTS = ("contact", "target")
 """Values of :class:`TwoLayerGpPlanner`'s ``hardness_inputs``."""
 
@@ -282,6 +285,17 @@ class TwoLayerGpPlanner:
             units; 0.1 is a reading's 10 % repeatability), or None (the default: up to the
             probes' whole spread) (:class:`~hardprobe.planning.layers.HardnessLayer`'s
             ``noise_max``).
+        hardness_z_floor: a lower bound on GP2's z length scale taken from the cloud, or None
+            (the default: none beyond ``hardness_length_floor`` and the data-derived bound).
+            ``lateral``: the vertical span (m, world z) of the phase-2 lateral candidates,
+            at most ``edge_inset``; 0 without lateral candidates. Only lateral probes at
+            different heights of a face show how ln k varies along z, and no design can
+            show a variation faster than their span; below the lowest of them (the band of
+            ``edge_inset`` over the table, where no lateral probe may press) the map is
+            extrapolated, and a z length scale on the spacing floor returns it to the
+            probes' median there (the winding tube's bend, issue 12 round 8). On an object
+            with (almost) no lateral candidates, such as a tray with a package standing 5 mm
+            proud (14 lateral candidates over 1 mm), the floor stays at the data's own.
     """
 
     def __init__(
@@ -317,6 +331,7 @@ class TwoLayerGpPlanner:
         feature_radius: float | None = None,
         hardness_warm_start: bool = False,
         hardness_noise_max: float | None = None,
+        hardness_z_floor: str | None = None,
     ) -> None:
         if (
             isinstance(integration_points, bool)
@@ -439,6 +454,21 @@ class TwoLayerGpPlanner:
             warnings.warn(
                 "every cloud point is unprobeable: phase 2 will end at once", stacklevel=2
             )
+        if hardness_z_floor is not None:
+            if hardness_z_floor not in HARDNESS_Z_FLOORS:
+                raise ValueError(
+                    f"unknown hardness_z_floor {hardness_z_floor!r}; expected one of "
+                    f"{HARDNESS_Z_FLOORS} or None"
+                )
+            lateral = self._ok2 & np.array([d not in (None, "z-") for d in self._dirs2], bool)
+            span = float(np.ptp(self._cloud[lateral, 2])) if np.any(lateral) else 0.0
+            z_floor = np.array([0.0, 0.0, min(self.edge_inset, span)])
+            hardness_length_floor = (
+                z_floor
+                if hardness_length_floor is None
+                else np.maximum(hardness_length_floor, z_floor)
+            )
+        self.hardness_length_floor = hardness_length_floor
         self._gp2 = HardnessLayer(
             self._scaler,
             self._cloud,
