@@ -80,6 +80,7 @@ from hardprobe.planning.strategies import (
     boundary_turn,
     covering_lattice,
     lattice_pick,
+    phase2_score,
     pick,
 )
 from hardprobe.planning.surface import top_surface_mask
@@ -270,13 +271,16 @@ class TwoLayerGpPlanner:
             boundary turns) first take the nodes of a hexagonal lattice of covering radius
             ``feature_radius`` (spacing sqrt(3) ``feature_radius``) over the ``z-`` candidates
             at least ``feature_radius`` inside the object's outline, where such a feature's
-            centre can lie (:func:`~hardprobe.planning.strategies.covering_lattice`), the
-            open node farthest from every probe first, each pressed at the eligible ``z-``
-            candidate nearest it; once every node has a probe within ``feature_radius / 2``
-            the strategy's own rule takes over. So every feature at least this large, anywhere
-            on the top, gets a probe within ``feature_radius`` of its centre if the budget
-            covers the lattice: about (top area) / (2.6 ``feature_radius``^2) probes, 35 for
-            10 mm on the phantom's 111 x 67 mm of ``z-`` candidates.
+            centre can lie (:func:`~hardprobe.planning.strategies.covering_lattice`), each
+            pressed at the eligible ``z-`` candidate nearest it: of the open nodes' candidates
+            the one the strategy's space-filling rule scores best (``ivr``; the std for
+            ``hybrid``; the node nearest the centroid before GP2 has data); once every node
+            has a probe within ``feature_radius / 2`` the strategy's own rule takes over.
+            So every feature at least this large, anywhere on the top, gets a probe within
+            ``feature_radius`` of its centre if the budget covers the lattice: about
+            (top area) / (2.6 ``feature_radius``^2) probes, 31 for 10 mm on the palpation
+            phantom (its ``z-`` candidates 10 mm inside the outline). It spends the probes
+            on the top: on the steaks (whose error is at the sides and seams) it is worse.
         hardness_warm_start: GP2's hyperparameter fits after the first also start from the
             previous fit and keep the larger marginal likelihood
             (:class:`~hardprobe.planning.layers.HardnessLayer`'s ``warm_start``); off by
@@ -636,8 +640,16 @@ class TwoLayerGpPlanner:
         if boundary_turn(posterior):
             return None
         from_above = eligible & (directions == "z-")
+        score = None
+        if posterior is not None:
+            score = posterior.std if self.strategy == "hybrid" else phase2_score("ivr", posterior)
         return lattice_pick(
-            self._lattice, self.feature_radius, positions, from_above, self._probed_points()
+            self._lattice,
+            self.feature_radius,
+            positions,
+            from_above,
+            self._probed_points(),
+            score,
         )
 
     def _posterior(self, mean: np.ndarray, std: np.ndarray, rows: np.ndarray | None) -> Posterior:

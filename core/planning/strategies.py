@@ -294,15 +294,18 @@ def lattice_pick(
     positions: np.ndarray,
     eligible: np.ndarray,
     probed: np.ndarray,
+    score: np.ndarray | None = None,
 ) -> int | None:
     """The candidate for the next open node of a :func:`covering_lattice`, or None when every
     node is covered.
 
-    A node is open while no probe target lies within ``radius / 2`` of it in x-y. The next
-    one is the open node farthest in x-y from every probe (nearest the nodes' centroid
-    before any probe), so a budget that ends half way leaves the probes spread evenly; its
+    A node is open while no probe target lies within ``radius / 2`` of it in x-y; its
     candidate is the ``eligible`` one (of the (m, 3) ``positions``, all pressed from above)
-    nearest it in x-y. Ties go to the lowest index.
+    nearest it in x-y. With a (m,) ``score`` (the space-filling rule's, larger is better) the
+    next candidate is the best scored of the open nodes' candidates; without one, that of
+    the open node farthest in x-y from every probe (nearest the nodes' centroid before any
+    probe). On the phantom the ``ivr`` order found the deep inclusion within 5 mm in 8 of 10
+    seeds against 4 of 10 farthest-first (issue 12 round 10). Ties go to the lowest index.
     """
     if nodes.shape[0] == 0 or not np.any(eligible):
         return None
@@ -311,6 +314,12 @@ def lattice_pick(
         open_ = gap > 0.5 * radius
         if not np.any(open_):
             return None
+        if score is not None:
+            rows = np.flatnonzero(eligible)
+            nearest = rows[cKDTree(positions[rows, :2]).query(nodes[open_])[1]]
+            mask = np.zeros(eligible.shape[0], dtype=bool)
+            mask[nearest] = True
+            return first_max(score, mask)
         node = nodes[first_max(gap, open_)]
     else:
         centred = -np.linalg.norm(nodes - nodes.mean(axis=0), axis=1)
