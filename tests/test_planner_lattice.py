@@ -169,3 +169,23 @@ def test_lateral_z_floor_is_the_lateral_candidates_span_at_most_the_inset():
     np.testing.assert_allclose(flat.hardness_length_floor, [0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="unknown hardness_z_floor"):
         TwoLayerGpPlanner(cloud, 3, 10, hardness_z_floor="top", **OPTIONS)
+
+
+def test_noise_refit_replaces_only_fits_above_its_bound():
+    """``noise_refit``: the phantom's large-noise fit is replaced by the fit bounded at it; a
+    fit under the bound (a smooth field) is the same kernel as without the option."""
+    plain, refit = _layer(), _layer(noise_refit=0.2)
+    for row in PHANTOM:
+        plain.add(row[:3], row[3])
+        refit.add(row[:3], row[3])
+    assert _noise_std(plain) > 0.2
+    assert _noise_std(refit) <= 0.2 * (1 + 1e-6)
+    rng = np.random.default_rng(3)
+    smooth = [_layer(), _layer(noise_refit=0.2)]
+    for x, y in rng.uniform([-0.05, -0.03], [0.05, 0.03], (20, 2)):
+        for layer in smooth:
+            layer.add(np.array([x, y, 0.02]), 0.1 * np.exp(5.0 * x))
+    assert _noise_std(smooth[0]) < 0.2
+    np.testing.assert_array_equal(smooth[0].kernel.theta, smooth[1].kernel.theta)
+    with pytest.raises(ValueError, match="noise_refit"):
+        _layer(noise_refit=-1.0)

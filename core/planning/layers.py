@@ -252,6 +252,10 @@ class HardnessLayer:
             readings of one place, a property of the probe, not of the object: with it the
             marginal likelihood cannot explain a few hard probes in a soft pad as noise
             (the phantom's large-noise optimum).
+        noise_refit: a fit whose white-noise std (ln k) exceeds this is replaced by the fit
+            with the noise bounded by it, or None (the default: kept). Unlike ``noise_max``
+            it leaves every fit under the bound as it is (the same search from the same
+            start), so objects whose fits never reach it keep their maps exactly.
     """
 
     def __init__(
@@ -268,6 +272,7 @@ class HardnessLayer:
         length_floor: np.ndarray | None = None,
         warm_start: bool = False,
         noise_max: float | None = None,
+        noise_refit: float | None = None,
     ) -> None:
         if kernel not in HARDNESS_KERNELS:
             raise ValueError(
@@ -289,6 +294,11 @@ class HardnessLayer:
         if noise_max is not None and not (np.isfinite(noise_max) and noise_max > 0.0):
             raise ValueError(f"noise_max must be > 0 (natural-log units) or None, got {noise_max}")
         self._noise_max = noise_max
+        if noise_refit is not None and not (np.isfinite(noise_refit) and noise_refit > 0.0):
+            raise ValueError(
+                f"noise_refit must be > 0 (natural-log units) or None, got {noise_refit}"
+            )
+        self._noise_refit = noise_refit
         self._floor = (
             None if length_floor is None else np.asarray(length_floor, float) / scaler.extent
         )
@@ -317,32 +327,42 @@ class HardnessLayer:
 
     def _kernel(self, c: int, output: OutputScaler) -> Kernel:
         if c not in self._kernels:
-            X = np.array(self._X[:c])
-            y = output.forward(np.array(self._y[:c]))
-            high = 1.0 if self._noise_max is None else (self._noise_max / output.scale) ** 2
-            start = hardness_kernel_init(
-                length_scale_bounds(self._candidates, X, self._floor), self._kind, high
-            )
-            starts = [start]
-            previous = c - self.relearn_every
-            if self._warm_start and previous >= self.min_learn_points:
-                earlier = self._kernel(previous, self._output(previous))
-                theta = np.clip(earlier.theta, *start.bounds.T)
-                starts.append(start.clone_with_theta(theta))
-            fits = [
-                learn_kernel(
-                    X,
-                    y,
-                    k,
-                    max_points=c,
-                    seed=self._seed,
-                    n_restarts=self._n_restarts,
-                    return_likelihood=True,
-                )
-                for k in starts
-            ]
-            self._kernels[c] = max(fits, key=lambda fit: fit[1])[0]
+            kernel = self._fit(c, output, self._noise_max)
+            if self._noise_refit is not None:
+                noise_std = np.sqrt(split_noise(kernel)[1]) * output.scale
+                if noise_std > self._noise_refit:
+                    kernel = self._fit(c, output, self._noise_refit)
+            self._kernels[c] = kernel
         return self._kernels[c]
+
+    def _fit(self, c: int, output: OutputScaler, noise_max: float | None) -> Kernel:
+        """The marginal-likelihood fit to the first c probes, its white-noise std at most
+        ``noise_max`` (ln k) when given."""
+        X = np.array(self._X[:c])
+        y = output.forward(np.array(self._y[:c]))
+        high = 1.0 if noise_max is None else (noise_max / output.scale) ** 2
+        start = hardness_kernel_init(
+            length_scale_bounds(self._candidates, X, self._floor), self._kind, high
+        )
+        starts = [start]
+        previous = c - self.relearn_every
+        if self._warm_start and previous >= self.min_learn_points:
+            earlier = self._kernel(previous, self._output(previous))
+            theta = np.clip(earlier.theta, *start.bounds.T)
+            starts.append(start.clone_with_theta(theta))
+        fits = [
+            learn_kernel(
+                X,
+                y,
+                k,
+                max_points=c,
+                seed=self._seed,
+                n_restarts=self._n_restarts,
+                return_likelihood=True,
+            )
+            for k in starts
+        ]
+        return max(fits, key=lambda fit: fit[1])[0]
 
     def _output(self, c: int) -> OutputScaler:
         """The output normalisation of the first c probes: their median ln k and spread."""

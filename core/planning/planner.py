@@ -289,6 +289,10 @@ class TwoLayerGpPlanner:
             units; 0.1 is a reading's 10 % repeatability), or None (the default: up to the
             probes' whole spread) (:class:`~hardprobe.planning.layers.HardnessLayer`'s
             ``noise_max``).
+        hardness_noise_refit: GP2's fits whose white-noise std exceeds this (ln k) are
+            refitted with the noise bounded by it; the others are kept as they are, or None
+            (the default) (:class:`~hardprobe.planning.layers.HardnessLayer`'s
+            ``noise_refit``).
         hardness_z_floor: a lower bound on GP2's z length scale taken from the cloud, or None
             (the default: none beyond ``hardness_length_floor`` and the data-derived bound).
             ``lateral``: the vertical span (m, world z) of the phase-2 lateral candidates,
@@ -336,6 +340,7 @@ class TwoLayerGpPlanner:
         hardness_warm_start: bool = False,
         hardness_noise_max: float | None = None,
         hardness_z_floor: str | None = None,
+        hardness_noise_refit: float | None = None,
     ) -> None:
         if (
             isinstance(integration_points, bool)
@@ -484,6 +489,7 @@ class TwoLayerGpPlanner:
             length_floor=hardness_length_floor,
             warm_start=hardness_warm_start,
             noise_max=hardness_noise_max,
+            noise_refit=hardness_noise_refit,
         )
         self._refined = RefinedCloud(self._cloud)
         self._lattice = np.zeros((0, 2))
