@@ -56,6 +56,8 @@ SESSION_KEYS = (
     "max_time_per_probe",
     "lateral_min_height",
     "facet_tolerance",
+    "feature_radius",
+    "hardness_noise_max",
 )
 #: Options a resumed session takes from its ``session.yaml`` (argparse dest -> spec key).
 RESUME_FIXED = {
@@ -388,6 +390,9 @@ def check_spec_tree(tree, where: str) -> None:
     for key in ("lateral_min_height", "facet_tolerance"):
         if key in session:
             _number(f"{where} session.{key}", session[key], 0, False)
+    for key in ("feature_radius", "hardness_noise_max"):
+        if session.get(key) is not None:
+            _number(f"{where} session.{key}", session[key], 0, True)
     protocol = session.get("protocol", {})
     if not isinstance(protocol, dict):
         raise UsageError(f"{where} session.protocol must be a mapping, got {protocol!r}")

@@ -15,6 +15,7 @@ Diagram is :mod:`hardprobe.station.runner`'s job.
 """
 
 import dataclasses as dc
+import math
 from collections.abc import Callable
 
 from pydrake.geometry import Meshcat
@@ -50,6 +51,14 @@ class SessionConfig:
     #: How far a cloud point may stand in front of a target's facet and not block it (m): 3x the
     #: camera's ~1.3 mm depth noise at the table.
     facet_tolerance: float = 0.004
+    #: Radius (m, in x-y) of the smallest top-surface feature the user wants found, or None:
+    #: the planner's ``feature_radius`` (a lattice that covers the top within it first; issue 12
+    #: round 10). Use it with ``hardness_noise_max``.
+    feature_radius: float | None = None
+    #: Largest std (ln k) of a reading about GP2's map, or None: the planner's
+    #: ``hardness_noise_max`` (0.2 with ``feature_radius`` in issue 12 round 10, so a few hard
+    #: probes in a soft pad are not fitted as noise).
+    hardness_noise_max: float | None = None
 
     def validate(self) -> None:
         """Raises ValueError for settings no session can run with (``yaml_load_typed`` skips
@@ -60,6 +69,10 @@ class SessionConfig:
             raise ValueError("--num1 plus --num2 must be at least 1")
         if not self.max_time_per_probe > 0:
             raise ValueError(f"max_time_per_probe must be > 0 s, got {self.max_time_per_probe}")
+        for name in ("feature_radius", "hardness_noise_max"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0 or null, got {value}")
         self.protocol.validate()
 
 
@@ -85,6 +98,8 @@ def planner_options(config: SessionConfig) -> dict:
             "table_clearance": config.lateral_min_height - BALL_RADIUS,
             "facet_tolerance": config.facet_tolerance,
         },
+        "feature_radius": config.feature_radius,
+        "hardness_noise_max": config.hardness_noise_max,
     }
 
 

@@ -90,6 +90,8 @@ FILES: dict[str, str | bytes] = {
     "spec_pose.yaml": SPEC.replace("object_pose: null", "object_pose: [0, 0, 0, 0, 0]"),
     "spec_session_list.yaml": "session: [1, 2]\n",
     "spec_max_time.yaml": SPEC + "  max_time_per_probe: 0\n",
+    "spec_feature_radius.yaml": SPEC + "  feature_radius: -0.01\n",
+    "spec_noise_max.yaml": SPEC + "  hardness_noise_max: .nan\n",
     "spec_object.yaml": SPEC.replace("object: raw_steak", "object: 5"),
     "spec_scenario_text.yaml": SPEC.replace("scenario_text: ''", "scenario_text: '{a: '"),
     "spec_session_key.yaml": SPEC + "  num3: 4\n",
@@ -194,6 +196,14 @@ def _cases() -> dict[str, tuple[list[str], str]]:
         "spec pose as a list": ([*sim, "--spec", "spec_pose.yaml"], "object_pose is a pose {"),
         "spec session list": ([*sim, "--spec", "spec_session_list.yaml"], "session must be"),
         "spec max time 0": ([*sim, "--spec", "spec_max_time.yaml"], "max_time_per_probe"),
+        "spec feature radius < 0": (
+            [*sim, "--spec", "spec_feature_radius.yaml"],
+            "session.feature_radius must be a finite number > 0",
+        ),
+        "spec noise max NaN": (
+            [*sim, "--spec", "spec_noise_max.yaml"],
+            "session.hardness_noise_max must be a finite number > 0",
+        ),
         "spec object 5": ([*sim, "--spec", "spec_object.yaml"], "object must be a name"),
         "spec scenario_text": ([*sim, "--spec", "spec_scenario_text.yaml"], "scenario_text"),
         "spec session key": ([*sim, "--spec", "spec_session_key.yaml"], "session.num3 is not"),

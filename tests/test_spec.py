@@ -12,7 +12,7 @@ from hardprobe.cli import build_parser, main
 from hardprobe.cli.session_command import session_spec
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.station.scenario import load_scenario, pose
-from hardprobe.station.session import SessionConfig, probe_controller_config
+from hardprobe.station.session import SessionConfig, planner_options, probe_controller_config
 from hardprobe.station.spec import SPEC_FILE, SessionSpec, load_spec, read_spec, write_spec
 
 CELL = Path(__file__).resolve().parents[1] / "hardware" / "cell.yaml"
@@ -48,6 +48,25 @@ def test_a_spec_file_sets_the_protocol_and_the_command_line_overrides_it(tmp_pat
     assert spec.session.protocol.force_limit_n == 5.0
     assert spec.session.protocol.press_step_mm == ProbeProtocol().press_step_mm
     assert out == Path("x")
+
+
+def test_a_spec_file_sets_the_palpation_options_and_the_planner_gets_them(tmp_path):
+    """``feature_radius`` and ``hardness_noise_max`` (issue 12 round 10) go from a spec file to
+    session.yaml and to the planner; left out, they are None (the planner's defaults)."""
+    (tmp_path / "palpate.yaml").write_text(
+        "session:\n  feature_radius: 0.01\n  hardness_noise_max: 0.2\n"
+    )
+    args = build_parser().parse_args(
+        ["simulate", "--spec", str(tmp_path / "palpate.yaml"), "--out", "x"]
+    )
+    spec, _ = session_spec(args, "sim")
+    options = planner_options(spec.session)
+    assert (options["feature_radius"], options["hardness_noise_max"]) == (0.01, 0.2)
+    write_spec(spec, tmp_path)
+    back = read_spec(tmp_path).session
+    assert (back.feature_radius, back.hardness_noise_max) == (0.01, 0.2)
+    default = planner_options(SessionConfig())
+    assert (default["feature_radius"], default["hardness_noise_max"]) == (None, None)
 
 
 def test_a_bad_spec_is_refused_with_the_key(tmp_path):
