@@ -105,3 +105,27 @@ def test_errors_map_to_their_exit_codes():
     assert exit_codes.exit_code_of(ConnectionRefusedError("no")) == 1
     assert exit_codes.exit_code_of(RuntimeError("time cap")) == 1
     assert exit_codes.exit_code_of(KeyboardInterrupt()) == 130
+
+
+def test_a_session_runs_with_one_blas_thread(tmp_path, monkeypatch):
+    """A session holds BLAS to one thread (``SESSION_BLAS_THREADS``) whatever the process had
+    (here 2): a second OpenBLAS thread beside Drake only spun (docs/measurements.md, issue 13
+    round 6)."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from hardprobe.cli import session_command
+
+    class StopSessionError(Exception):
+        pass
+
+    seen: list[int] = []
+
+    def record_threads(*_):
+        seen.extend(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+        raise StopSessionError
+
+    monkeypatch.setattr(session_command, "_run", record_threads)
+    argv = ["simulate", "--num1", "1", "--num2", "0", "--no-progress", "--out", str(tmp_path / "s")]
+    with threadpool_limits(limits=2, user_api="blas"), pytest.raises(StopSessionError):
+        main(argv)
+    assert seen and set(seen) == {1}, seen
