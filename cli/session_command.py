@@ -27,9 +27,10 @@ from hardprobe.station.spec import SPEC_FILE, SessionSpec, load_spec, read_spec,
 from hardprobe.versions import versions
 
 #: BLAS threads of a session's process. The planner's matrices are small and Drake steps in the
-#: same process, so a second OpenBLAS thread only spins: the default raw-steak session took
-#: 38.5 and 41.8 s wall (43.1 and 46.4 user CPU s) with one, 49.2 and 43.0 s (55.0 and 49.1) with
-#: OpenBLAS's default two, alternating, on the 2-core VM (docs/measurements.md, issue 13 round 6).
+#: same thread, so a second OpenBLAS thread mostly spins: beside one busy process on the 2-core
+#: VM the default raw-steak session took 38.5 and 41.8 s wall (43.1 and 46.4 user CPU s) with
+#: one, 49.2 and 43.0 s (55.0 and 49.1) with OpenBLAS's default two, alternating
+#: (docs/measurements.md, issue 13 round 6).
 SESSION_BLAS_THREADS = 1
 
 #: The command of each scenario driver.
