@@ -430,8 +430,7 @@ class CellProcess:
             if self._closing:
                 raise
             self._reaped.wait(REAP_TIMEOUT)
-            self._check_alive()
-            self._raise_fault()
+            self._raise_fault()  # it checks the child first
             self._latch_here(
                 "cell_process_died",
                 "the cell process closed its end of the command pipe (no exit status yet)",
