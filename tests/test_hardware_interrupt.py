@@ -3,7 +3,8 @@ finishes and retracts, the outputs are written, the arm is left still and its pr
 cleanly, the exit code is 130, and ``--resume`` finishes the session to its totals.
 
 The SIGINT is a real one, sent to this process by a watcher thread once a probe is logged and
-the next is under way (Python runs the handler in the main thread, where the session runs). The
+the next is under way (Python runs the handler in the main thread, where the session runs); the
+resumed session's probes read the block as a whole exploration must (the shared protocol). The
 ``soak`` tier runs the issue's 50 short ``run --meshcat`` sessions against the fake cell and
 counts the ones a fault stopped.
 """
@@ -22,6 +23,7 @@ from test_hardware_session import (  # noqa: F401 (fixtures)
     _run,
     capture,
     cell,
+    check_block_probes,
     stations,
     timing,
 )
@@ -79,6 +81,7 @@ def test_ctrl_c_on_the_fake_cell_finishes_the_probe_stops_cleanly_and_resumes(
     assert "for this run only: --no-progress --yes" in captured.err  # logged
     resumed = check_session_folder(out, 3)
     assert resumed[: len(records)] == records
+    check_block_probes(resumed)  # the shared protocol's hardness and contact points
 
 
 @pytest.mark.soak

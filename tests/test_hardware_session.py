@@ -170,34 +170,32 @@ def _one_line(err: str) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize(
-    ("meshcat", "cell_protocol"),
-    [([], True), (["--meshcat"], False)],
-    ids=["cell_protocol", "meshcat"],
-)
-def test_a_short_exploration_writes_the_simulated_session_outputs(
-    cell, stations, tmp_path, capsys, meshcat, cell_protocol
-):
-    """Once with the template's own ``protocol:`` section (the cell as shipped), once with
-    Meshcat and the shared protocol, as the other sessions here."""
-    fake, scenario = cell
-    out = tmp_path / "session"
-    with time_limit(150):
-        code = _run(
-            scenario(cell_protocol=cell_protocol), out, "--num1", "2", "--num2", "1", "--yes",
-            *meshcat,
-        )  # fmt: skip
-    assert code == 0, capsys.readouterr().err[-2000:]
-    records = check_session_folder(out, 3)  # the same checks as a simulated session
+def check_block_probes(records: list[dict]) -> None:
+    """At least two probes ok, each reading the block's stiffness at the face it pressed: the
+    top for ``z-``, a side for a lateral probe."""
     ok = [r for r in records if r["status"] == "ok"]
     assert len(ok) >= 2
     for r in ok:
         assert r["hardness_n_per_mm"] == pytest.approx(K_BLOCK, rel=0.05)
-        # On the face the probe pressed: the top for z-, a side for a lateral probe.
         u = direction_vector(r["direction"])
         axis = int(np.flatnonzero(u)[0])
         face = CENTER_W[axis] - np.sign(u[axis]) * HALF[axis]
         assert r["contact_point"][axis] == pytest.approx(face, abs=5e-4)
+
+
+def test_a_short_exploration_as_shipped_writes_the_simulated_session_outputs(
+    cell, stations, tmp_path, capsys
+):
+    """The template's own ``protocol:`` section (the cell as shipped), watched in Meshcat.
+    The shared protocol's exploration is checked the same way in test_hardware_interrupt."""
+    fake, scenario = cell
+    out = tmp_path / "session"
+    with time_limit(150):
+        code = _run(
+            scenario(cell_protocol=True), out, "--num1", "2", "--num2", "1", "--yes", "--meshcat"
+        )
+    assert code == 0, capsys.readouterr().err[-2000:]
+    check_block_probes(check_session_folder(out, 3))  # the same checks as a simulated session
     assert {p.name for p in out.iterdir()} >= {
         "probes.jsonl", "probes.csv", "hardness_map.ply", "summary.json", "figure.png",
         "session.yaml",
