@@ -24,7 +24,15 @@ from scipy.spatial import cKDTree
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, Matern, WhiteKernel
 
 from hardprobe.planning.gp_engine import IncrementalGp
-from hardprobe.planning.kernels import JITTER, initial_kernel, learn_kernel, split_noise, with_noise
+from hardprobe.planning.kernels import (
+    JITTER,
+    OBJECTIVES,
+    NoisePrior,
+    initial_kernel,
+    learn_kernel,
+    split_noise,
+    with_noise,
+)
 from hardprobe.planning.scaling import InputScaler, OutputScaler
 
 #: A GP backend constructor: (kernel, X, y, alpha, candidates) -> IncrementalGp-like object.
@@ -188,11 +196,17 @@ def _median_spacing(points: np.ndarray) -> float:
     return float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
 
 
-def hardness_kernel_init(bounds: np.ndarray, kind: str = "rbf", noise_max: float = 1.0) -> Kernel:
+def hardness_kernel_init(
+    bounds: np.ndarray, kind: str = "rbf", noise_max: float = 1.0, short: bool = False
+) -> Kernel:
     """Starting point and bounds of GP2's hyperparameter search (scaled units).
 
     Per-axis (ARD) length scales in the principal axes within ``bounds`` (3, 2), starting at
-    each pair's geometric mean. The signal variance is at most 4 (a prior std of two spreads
+    each pair's geometric mean; with ``short`` at twice the lower bound (the probes' median
+    spacing when that sets the bound, at most the upper one), with a signal variance of 1 and
+    a white noise of 0.01 (a tenth of the probes' spread as its std): the start of the basin
+    where each probe is resolved, which the search from the middle can miss for a flat
+    large-noise optimum. The signal variance is at most 4 (a prior std of two spreads
     of the probes' ln k): two clusters of probes a factor 100 apart were otherwise fitted by
     the bound of 1000 with a long length scale, and the lognormal mean away from the probes
     reached 1e21 N/mm (cosmetic bag, ``travel``, seed 3 of the benchmark). The white
@@ -201,10 +215,14 @@ def hardness_kernel_init(bounds: np.ndarray, kind: str = "rbf", noise_max: float
     if kind not in HARDNESS_KERNELS:
         raise ValueError(f"unknown hardness kernel {kind!r}; expected one of {HARDNESS_KERNELS}")
     bounds = np.asarray(bounds, dtype=float)
-    start = np.sqrt(bounds[:, 0] * bounds[:, 1])
+    if short:
+        start = np.minimum(2.0 * bounds[:, 0], bounds[:, 1])
+    else:
+        start = np.sqrt(bounds[:, 0] * bounds[:, 1])
     shape = RBF(start, bounds) if kind == "rbf" else Matern(start, bounds, nu=2.5)
     high = max(min(float(noise_max), 1.0), 2e-4)
-    return ConstantKernel(0.5, (1e-3, 4.0)) * shape + WhiteKernel(min(0.5, high), (1e-4, high))
+    signal, noise = (1.0, min(1e-2, high)) if short else (0.5, min(0.5, high))
+    return ConstantKernel(signal, (1e-3, 4.0)) * shape + WhiteKernel(noise, (1e-4, high))
 
 
 class HardnessLayer:
@@ -256,6 +274,19 @@ class HardnessLayer:
             with the noise bounded by it, or None (the default: kept). Unlike ``noise_max``
             it leaves every fit under the bound as it is (the same search from the same
             start), so objects whose fits never reach it keep their maps exactly.
+        objective: what the hyperparameter search maximises, one of ``OBJECTIVES``: the log
+            marginal likelihood (the default) or the leave-one-out log predictive probability
+            (R&W 2006 §5.4.2), said to be more robust than the likelihood when the model is
+            misspecified (steps in a stationary GP).
+        select: the criterion that chooses among the search's ends (its starts: the fixed
+            one, ``warm_start``'s, ``short_start``'s and the ``n_restarts``), one of
+            ``OBJECTIVES``; None (the default) for the objective itself.
+        noise_prior: the median (ln k, natural-log units) of a lognormal prior on the
+            white-noise std, added to the objective (a MAP fit), or None (the default: no
+            prior). Unlike ``noise_max`` the data can still choose a large noise.
+        noise_prior_width: that prior's std of ln(noise std), natural-log units.
+        short_start: the search also starts at short length scales and a small noise
+            (:func:`hardness_kernel_init`'s ``short``); the best end by ``select`` is kept.
     """
 
     def __init__(
@@ -273,7 +304,20 @@ class HardnessLayer:
         warm_start: bool = False,
         noise_max: float | None = None,
         noise_refit: float | None = None,
+        objective: str = "likelihood",
+        select: str | None = None,
+        noise_prior: float | None = None,
+        noise_prior_width: float = 1.0,
+        short_start: bool = False,
     ) -> None:
+        for name, value in (("objective", objective), ("select", select)):
+            if value not in OBJECTIVES and not (name == "select" and value is None):
+                raise ValueError(f"unknown {name} {value!r}; expected one of {OBJECTIVES}")
+        self._objective, self._select = objective, select
+        self._noise_prior = None
+        if noise_prior is not None:
+            self._noise_prior = NoisePrior(float(noise_prior), float(noise_prior_width))
+        self._short_start = bool(short_start)
         if kernel not in HARDNESS_KERNELS:
             raise ValueError(
                 f"unknown hardness kernel {kernel!r}; expected one of {HARDNESS_KERNELS}"
@@ -336,20 +380,24 @@ class HardnessLayer:
         return self._kernels[c]
 
     def _fit(self, c: int, output: OutputScaler, noise_max: float | None) -> Kernel:
-        """The marginal-likelihood fit to the first c probes, its white-noise std at most
-        ``noise_max`` (ln k) when given."""
+        """The hyperparameter fit (by ``objective``, ``select`` and ``noise_prior``) to the
+        first c probes, its white-noise std at most ``noise_max`` (ln k) when given."""
         X = np.array(self._X[:c])
         y = output.forward(np.array(self._y[:c]))
         high = 1.0 if noise_max is None else (noise_max / output.scale) ** 2
-        start = hardness_kernel_init(
-            length_scale_bounds(self._candidates, X, self._floor), self._kind, high
-        )
+        bounds = length_scale_bounds(self._candidates, X, self._floor)
+        start = hardness_kernel_init(bounds, self._kind, high)
         starts = [start]
         previous = c - self.relearn_every
         if self._warm_start and previous >= self.min_learn_points:
             earlier = self._kernel(previous, self._output(previous))
             theta = np.clip(earlier.theta, *start.bounds.T)
             starts.append(start.clone_with_theta(theta))
+        if self._short_start:
+            starts.append(hardness_kernel_init(bounds, self._kind, high, short=True))
+        prior = None
+        if self._noise_prior is not None:
+            prior = NoisePrior(self._noise_prior.median / output.scale, self._noise_prior.width)
         fits = [
             learn_kernel(
                 X,
@@ -359,6 +407,9 @@ class HardnessLayer:
                 seed=self._seed,
                 n_restarts=self._n_restarts,
                 return_likelihood=True,
+                objective=self._objective,
+                noise_prior=prior,
+                select=self._select,
             )
             for k in starts
         ]
