@@ -1,6 +1,6 @@
 """GP2's hyperparameter-fit options of issue 12 round 11: the leave-one-out objective and
 selection (``hardness_objective``, ``hardness_select``), the lognormal noise prior
-(``hardness_noise_prior``) and the short-length-scale start (``hardness_short_start``)."""
+(``hardness_noise_prior``) and a second start of the search (``hardness_extra_start``)."""
 
 import numpy as np
 import pytest
@@ -100,7 +100,8 @@ def test_short_start_finds_the_phantoms_small_noise_optimum_by_its_likelihood():
     noise prior (width 0.5) also end with a small noise."""
     layers = {
         "cold": _layer(),
-        "short": _layer(short_start=True),
+        "short": _layer(extra_start="short"),
+        "small_noise": _layer(extra_start="small_noise"),
         "loo": _layer(objective="loo"),
         "prior": _layer(noise_prior=0.1, noise_prior_width=0.5),
     }
@@ -109,7 +110,7 @@ def test_short_start_finds_the_phantoms_small_noise_optimum_by_its_likelihood():
             layer.add(row[:3], row[3])
     noise = {name: _noise_std(layer) for name, layer in layers.items()}
     assert noise["cold"] > 0.5, noise
-    assert max(noise["short"], noise["loo"], noise["prior"]) < 0.2, noise
+    assert max(noise[name] for name in layers if name != "cold") < 0.2, noise
     c = layers["cold"].learned_at()
     y = layers["cold"]._output(c).forward(np.array(layers["cold"]._y[:c]))
     X = np.array(layers["cold"]._X[:c])
@@ -118,7 +119,7 @@ def test_short_start_finds_the_phantoms_small_noise_optimum_by_its_likelihood():
         gpr.log_marginal_likelihood_value_ + 1.0
     )
     hard = PHANTOM[:, 3] > 0.3
-    for name in ("short", "loo", "prior"):
+    for name in ("short", "small_noise", "loo", "prior"):
         predicted = np.exp(layers[name].predict(PHANTOM[hard, :3])[0])
         np.testing.assert_allclose(predicted, PHANTOM[hard, 3], rtol=0.35, err_msg=name)
 
@@ -143,15 +144,17 @@ def test_planner_passes_the_fit_options_and_refuses_bad_ones():
         hardness_select="likelihood",
         hardness_noise_prior=0.1,
         hardness_noise_prior_width=0.5,
-        hardness_short_start=True,
+        hardness_extra_start="short",
         max_kernel_points=200,
     )
     gp2 = planner._gp2
-    assert (gp2._objective, gp2._select, gp2._short_start) == ("loo", "likelihood", True)
+    assert (gp2._objective, gp2._select, gp2._extra_start) == ("loo", "likelihood", "short")
     assert gp2._noise_prior == NoisePrior(0.1, 0.5)
     with pytest.raises(ValueError, match="unknown objective"):
         TwoLayerGpPlanner(cloud, 3, 5, hardness_objective="cv", max_kernel_points=200)
     with pytest.raises(ValueError, match="unknown select"):
         TwoLayerGpPlanner(cloud, 3, 5, hardness_select="max", max_kernel_points=200)
+    with pytest.raises(ValueError, match="unknown extra_start"):
+        TwoLayerGpPlanner(cloud, 3, 5, hardness_extra_start="long", max_kernel_points=200)
     with pytest.raises(ValueError, match="median"):
         TwoLayerGpPlanner(cloud, 3, 5, hardness_noise_prior=-0.1, max_kernel_points=200)

@@ -161,6 +161,9 @@ def default_hardness_kernel() -> Kernel:
 #: GP2's shortest length scale is at least this fraction of the probes' median spacing.
 PROBE_SPACING_FRACTION = 0.5
 
+#: Starts of GP2's hyperparameter search besides the fixed one (:func:`hardness_kernel_init`).
+EXTRA_STARTS: tuple[str, ...] = ("short", "small_noise")
+
 #: Covariance functions GP2 may use: the paper's RBF and Matern 5/2.
 HARDNESS_KERNELS: tuple[str, ...] = ("rbf", "matern52")
 
@@ -197,16 +200,17 @@ def _median_spacing(points: np.ndarray) -> float:
 
 
 def hardness_kernel_init(
-    bounds: np.ndarray, kind: str = "rbf", noise_max: float = 1.0, short: bool = False
+    bounds: np.ndarray, kind: str = "rbf", noise_max: float = 1.0, start: str | None = None
 ) -> Kernel:
     """Starting point and bounds of GP2's hyperparameter search (scaled units).
 
     Per-axis (ARD) length scales in the principal axes within ``bounds`` (3, 2), starting at
-    each pair's geometric mean; with ``short`` at twice the lower bound (the probes' median
-    spacing when that sets the bound, at most the upper one), with a signal variance of 1 and
-    a white noise of 0.01 (a tenth of the probes' spread as its std): the start of the basin
-    where each probe is resolved, which the search from the middle can miss for a flat
-    large-noise optimum. The signal variance is at most 4 (a prior std of two spreads
+    each pair's geometric mean. ``start`` (one of ``EXTRA_STARTS``) moves the starting point:
+    ``small_noise`` to a signal variance of 1 and a white noise of 0.01 (a tenth of the probes'
+    spread as its std), ``short`` also the length scales to twice their lower bound (the
+    probes' median spacing when that sets the bound, at most the upper one): starts in the
+    basin where the probes are fitted, which the search from the fixed start can miss for a
+    flat large-noise optimum. The signal variance is at most 4 (a prior std of two spreads
     of the probes' ln k): two clusters of probes a factor 100 apart were otherwise fitted by
     the bound of 1000 with a long length scale, and the lognormal mean away from the probes
     reached 1e21 N/mm (cosmetic bag, ``travel``, seed 3 of the benchmark). The white
@@ -214,14 +218,16 @@ def hardness_kernel_init(
     """
     if kind not in HARDNESS_KERNELS:
         raise ValueError(f"unknown hardness kernel {kind!r}; expected one of {HARDNESS_KERNELS}")
+    if start is not None and start not in EXTRA_STARTS:
+        raise ValueError(f"unknown start {start!r}; expected one of {EXTRA_STARTS} or None")
     bounds = np.asarray(bounds, dtype=float)
-    if short:
-        start = np.minimum(2.0 * bounds[:, 0], bounds[:, 1])
+    if start == "short":
+        lengths = np.minimum(2.0 * bounds[:, 0], bounds[:, 1])
     else:
-        start = np.sqrt(bounds[:, 0] * bounds[:, 1])
-    shape = RBF(start, bounds) if kind == "rbf" else Matern(start, bounds, nu=2.5)
+        lengths = np.sqrt(bounds[:, 0] * bounds[:, 1])
+    shape = RBF(lengths, bounds) if kind == "rbf" else Matern(lengths, bounds, nu=2.5)
     high = max(min(float(noise_max), 1.0), 2e-4)
-    signal, noise = (1.0, min(1e-2, high)) if short else (0.5, min(0.5, high))
+    signal, noise = (0.5, min(0.5, high)) if start is None else (1.0, min(1e-2, high))
     return ConstantKernel(signal, (1e-3, 4.0)) * shape + WhiteKernel(noise, (1e-4, high))
 
 
@@ -279,14 +285,15 @@ class HardnessLayer:
             (R&W 2006 §5.4.2), said to be more robust than the likelihood when the model is
             misspecified (steps in a stationary GP).
         select: the criterion that chooses among the search's ends (its starts: the fixed
-            one, ``warm_start``'s, ``short_start``'s and the ``n_restarts``), one of
+            one, ``warm_start``'s, ``extra_start``'s and the ``n_restarts``), one of
             ``OBJECTIVES``; None (the default) for the objective itself.
         noise_prior: the median (ln k, natural-log units) of a lognormal prior on the
             white-noise std, added to the objective (a MAP fit), or None (the default: no
             prior). Unlike ``noise_max`` the data can still choose a large noise.
         noise_prior_width: that prior's std of ln(noise std), natural-log units.
-        short_start: the search also starts at short length scales and a small noise
-            (:func:`hardness_kernel_init`'s ``short``); the best end by ``select`` is kept.
+        extra_start: the search also starts from this point (one of ``EXTRA_STARTS``,
+            :func:`hardness_kernel_init`'s ``start``), or None (the default: the fixed start
+            only); the best end by ``select`` is kept.
     """
 
     def __init__(
@@ -308,7 +315,7 @@ class HardnessLayer:
         select: str | None = None,
         noise_prior: float | None = None,
         noise_prior_width: float = 1.0,
-        short_start: bool = False,
+        extra_start: str | None = None,
     ) -> None:
         for name, value in (("objective", objective), ("select", select)):
             if value not in OBJECTIVES and not (name == "select" and value is None):
@@ -317,7 +324,11 @@ class HardnessLayer:
         self._noise_prior = None
         if noise_prior is not None:
             self._noise_prior = NoisePrior(float(noise_prior), float(noise_prior_width))
-        self._short_start = bool(short_start)
+        if extra_start is not None and extra_start not in EXTRA_STARTS:
+            raise ValueError(
+                f"unknown extra_start {extra_start!r}; expected one of {EXTRA_STARTS} or None"
+            )
+        self._extra_start = extra_start
         if kernel not in HARDNESS_KERNELS:
             raise ValueError(
                 f"unknown hardness kernel {kernel!r}; expected one of {HARDNESS_KERNELS}"
@@ -393,8 +404,8 @@ class HardnessLayer:
             earlier = self._kernel(previous, self._output(previous))
             theta = np.clip(earlier.theta, *start.bounds.T)
             starts.append(start.clone_with_theta(theta))
-        if self._short_start:
-            starts.append(hardness_kernel_init(bounds, self._kind, high, short=True))
+        if self._extra_start is not None:
+            starts.append(hardness_kernel_init(bounds, self._kind, high, self._extra_start))
         prior = None
         if self._noise_prior is not None:
             prior = NoisePrior(self._noise_prior.median / output.scale, self._noise_prior.width)

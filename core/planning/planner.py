@@ -308,8 +308,9 @@ class TwoLayerGpPlanner:
         hardness_noise_prior: the median (ln k) of a lognormal prior on GP2's white-noise
             std, a MAP fit, or None (the default: no prior) (``noise_prior``);
             ``hardness_noise_prior_width`` its std of ln(noise std) (1.0).
-        hardness_short_start: GP2's search also starts at short length scales and a small
-            noise (``short_start``); off by default.
+        hardness_extra_start: a second start of GP2's search, ``short`` (short length scales,
+            a small noise) or ``small_noise``, or None (the default: the fixed start only)
+            (``extra_start``).
         hardness_z_floor: a lower bound on GP2's z length scale taken from the cloud, or None
             (the default: none beyond ``hardness_length_floor`` and the data-derived bound).
             ``lateral``: the vertical span (m, world z) of the phase-2 lateral candidates,
@@ -362,7 +363,7 @@ class TwoLayerGpPlanner:
         hardness_select: str | None = None,
         hardness_noise_prior: float | None = None,
         hardness_noise_prior_width: float = 1.0,
-        hardness_short_start: bool = False,
+        hardness_extra_start: str | None = None,
     ) -> None:
         if (
             isinstance(integration_points, bool)
@@ -516,7 +517,7 @@ class TwoLayerGpPlanner:
             select=hardness_select,
             noise_prior=hardness_noise_prior,
             noise_prior_width=hardness_noise_prior_width,
-            short_start=hardness_short_start,
+            extra_start=hardness_extra_start,
         )
         self._refined = RefinedCloud(self._cloud)
         self._lattice = np.zeros((0, 2))
