@@ -263,9 +263,9 @@ class HardnessLayer:
             data-derived bounds of :func:`length_scale_bounds` alone.
         warm_start: each fit after the first also starts the search from the previous fit's
             hyperparameters (clipped to the new bounds) and keeps whichever of the two ends
-            has the larger log marginal likelihood. The previous fit is the one at
-            c - ``relearn_every`` probes, computed first if it was not queried, so the
-            model stays a function of the first c probes alone.
+            scores better by ``select`` (the log marginal likelihood by default). The
+            previous fit is the one at c - ``relearn_every`` probes, computed first if it was
+            not queried, so the model stays a function of the first c probes alone.
             Off by default: from the fixed start alone the search can end in a flat
             large-noise optimum that smooths every hard probe away (the phantom, issue 12
             round 10: noise 0.65-0.98 of the normalised variance, x-y length scales at their
@@ -283,17 +283,22 @@ class HardnessLayer:
         objective: what the hyperparameter search maximises, one of ``OBJECTIVES``: the log
             marginal likelihood (the default) or the leave-one-out log predictive probability
             (R&W 2006 §5.4.2), said to be more robust than the likelihood when the model is
-            misspecified (steps in a stationary GP).
+            misspecified (steps in a stationary GP). Measured worse than the likelihood on
+            the cooked steak, component and phantom (issue 12 round 11).
         select: the criterion that chooses among the search's ends (its starts: the fixed
             one, ``warm_start``'s, ``extra_start``'s and the ``n_restarts``), one of
             ``OBJECTIVES``; None (the default) for the objective itself.
         noise_prior: the median (ln k, natural-log units) of a lognormal prior on the
             white-noise std, added to the objective (a MAP fit), or None (the default: no
-            prior). Unlike ``noise_max`` the data can still choose a large noise.
+            prior). Unlike ``noise_max`` the data can still choose a large noise. Centred on
+            0.1 it made the noise-free benchmark's fits noisier and its maps worse (round 11).
         noise_prior_width: that prior's std of ln(noise std), natural-log units.
         extra_start: the search also starts from this point (one of ``EXTRA_STARTS``,
             :func:`hardness_kernel_init`'s ``start``), or None (the default: the fixed start
-            only); the best end by ``select`` is kept.
+            only); the best end by ``select`` is kept. ``short`` helps the phantom (15 seeds:
+            0.162 -> 0.138, IoU 0.45 -> 0.57) but finds short-length-scale optima with a
+            larger likelihood that are worse maps on the cooked steak and the bag in 3 of 30
+            seeds (issue 12 round 11), so it is off by default.
     """
 
     def __init__(
