@@ -15,8 +15,6 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from threadpoolctl import threadpool_limits
-
 from hardprobe.catalogue import resolve_object
 from hardprobe.cli.exit_codes import EXIT_DONE, EXIT_FAULT, EXIT_INTERRUPTED, EXIT_RUNTIME
 from hardprobe.cli.validation import resume_changes
@@ -25,13 +23,6 @@ from hardprobe.station.runner import SessionOutcome, run_session
 from hardprobe.station.scenario import Scenario, pose
 from hardprobe.station.spec import SPEC_FILE, SessionSpec, load_spec, read_spec, write_spec
 from hardprobe.versions import versions
-
-#: BLAS threads of a session's process. The planner's matrices are small and Drake steps in the
-#: same thread, so a second OpenBLAS thread mostly spins: beside one busy process on the 2-core
-#: VM the default raw-steak session took 38.5 and 41.8 s wall (43.1 and 46.4 user CPU s) with
-#: one, 49.2 and 43.0 s (55.0 and 49.1) with OpenBLAS's default two, alternating
-#: (docs/measurements.md, issue 13 round 6).
-SESSION_BLAS_THREADS = 1
 
 #: The command of each scenario driver.
 COMMANDS = {"sim": "simulate", "hardware": "run"}
@@ -121,8 +112,7 @@ def session_command(args: argparse.Namespace, driver: str) -> int:
         if not args.resume:
             spec.versions, spec.effective_scenario = versions(), scenario
             write_spec(spec, out)
-        with threadpool_limits(limits=SESSION_BLAS_THREADS, user_api="blas"):
-            outcome = _run(scenario, spec, name, out, args, meshcat, record)
+        outcome = _run(scenario, spec, name, out, args, meshcat, record)
     except BaseException as error:
         if not args.resume:
             _remove_unstarted(out, created)

@@ -11,6 +11,7 @@ the outcome carries it (:mod:`hardprobe.station.interruptions`); it is not raise
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -20,6 +21,7 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, EventStatus
+from threadpoolctl import threadpool_limits
 
 from hardprobe.probing.records import ProbeResult, usable
 from hardprobe.session_files import T0_NAME, ProbeLog, write_t0
@@ -43,6 +45,14 @@ from hardprobe.station.scenario import Scenario
 from hardprobe.station.session import Session, SessionConfig, build_session
 from hardprobe.station.session_view import SessionView
 from hardprobe.station.sim_station import stop_rendering
+
+#: BLAS threads while a session runs. The planner's matrices are small and Drake steps in the
+#: same thread, so a second OpenBLAS thread mostly spins: beside one busy process on the 2-core
+#: VM the default raw-steak session took 38.5 and 41.8 s wall (43.1 and 46.4 user CPU s) with
+#: one, 49.2 and 43.0 s (55.0 and 49.1) with OpenBLAS's default two, alternating
+#: (docs/measurements.md, issue 13 round 6). Held here, so the CLI and the benchmarks that call
+#: :func:`run_session` run a session alike.
+SESSION_BLAS_THREADS = 1
 
 #: Frames per second of a ``--record`` replay: the arm's motion at 16 fps is a quarter of
 #: Meshcat's default 64, and the animation is most of a recording's size.
@@ -178,6 +188,18 @@ class _Recorder:
             self._shown_target = target.index
 
 
+def _one_blas_thread(run: Callable[..., SessionOutcome]) -> Callable[..., SessionOutcome]:
+    """``run`` with BLAS held to :data:`SESSION_BLAS_THREADS` threads while it runs."""
+
+    @functools.wraps(run)
+    def limited(*args, **kwargs) -> SessionOutcome:
+        with threadpool_limits(limits=SESSION_BLAS_THREADS, user_api="blas"):
+            return run(*args, **kwargs)
+
+    return limited
+
+
+@_one_blas_thread
 def run_session(
     scenario: Scenario,
     config: SessionConfig,
@@ -194,7 +216,8 @@ def run_session(
     """Runs (or resumes) a session and writes its files into ``out_dir``.
 
     ``station``: as for :func:`~hardprobe.station.session.build_session`. A hardware fault ends
-    the run with ``outcome.fault`` set (see the module docstring); it is not raised.
+    the run with ``outcome.fault`` set (see the module docstring); it is not raised. BLAS runs
+    :data:`SESSION_BLAS_THREADS` threads meanwhile.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -109,11 +109,11 @@ def test_errors_map_to_their_exit_codes():
 
 def test_a_session_runs_with_one_blas_thread(tmp_path, monkeypatch):
     """A session holds BLAS to one thread (``SESSION_BLAS_THREADS``) whatever the process had
-    (here 2): a second OpenBLAS thread beside Drake only spun (docs/measurements.md, issue 13
-    round 6)."""
+    (here 2), from the CLI as from a benchmark calling ``run_session``: a second OpenBLAS
+    thread beside Drake only spun (docs/measurements.md, issue 13 round 6)."""
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    from hardprobe.cli import session_command
+    from hardprobe.station import runner
 
     class StopSessionError(Exception):
         pass
@@ -124,8 +124,10 @@ def test_a_session_runs_with_one_blas_thread(tmp_path, monkeypatch):
         seen.extend(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
         raise StopSessionError
 
-    monkeypatch.setattr(session_command, "_run", record_threads)
+    monkeypatch.setattr(runner, "build_session", record_threads)
     argv = ["simulate", "--num1", "1", "--num2", "0", "--no-progress", "--out", str(tmp_path / "s")]
-    with threadpool_limits(limits=2, user_api="blas"), pytest.raises(StopSessionError):
-        main(argv)
+    with threadpool_limits(limits=2, user_api="blas"):
+        with pytest.raises(StopSessionError):
+            main(argv)
+        assert {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"} == {2}
     assert seen and set(seen) == {1}, seen
