@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
-from test_planner_lattice import PHANTOM, _layer, _noise_std
+from test_planner_lattice import PHANTOM, _layer, _noise_std, _phantom_layer
 
 from hardprobe.planning import TwoLayerGpPlanner
 from hardprobe.planning.kernels import NoisePrior, learn_kernel, loo_log_predictive
@@ -99,15 +99,12 @@ def test_short_start_finds_the_phantoms_small_noise_optimum_by_its_likelihood():
     larger marginal likelihood, kept by the likelihood itself; the LOO objective and the
     noise prior (width 0.5) also end with a small noise."""
     layers = {
-        "cold": _layer(),
-        "short": _layer(extra_start="short"),
-        "small_noise": _layer(extra_start="small_noise"),
-        "loo": _layer(objective="loo"),
-        "prior": _layer(noise_prior=0.1, noise_prior_width=0.5),
+        "cold": _phantom_layer(),
+        "short": _phantom_layer(extra_start="short"),
+        "small_noise": _phantom_layer(extra_start="small_noise"),
+        "loo": _phantom_layer(objective="loo"),
+        "prior": _phantom_layer(noise_prior=0.1, noise_prior_width=0.5),
     }
-    for row in PHANTOM:
-        for layer in layers.values():
-            layer.add(row[:3], row[3])
     noise = {name: _noise_std(layer) for name, layer in layers.items()}
     assert noise["cold"] > 0.5, noise
     assert max(noise[name] for name in layers if name != "cold") < 0.2, noise

@@ -114,6 +114,14 @@ def _layer(**kwargs):
     return HardnessLayer(InputScaler.from_cloud(candidates), candidates, **kwargs)
 
 
+def _phantom_layer(**kwargs):
+    """:func:`_layer` with every probe of ``PHANTOM`` added."""
+    layer = _layer(**kwargs)
+    for row in PHANTOM:
+        layer.add(row[:3], row[3])
+    return layer
+
+
 def _noise_std(layer):
     return float(np.sqrt(layer.noise_var()) * layer._output(layer.learned_at()).scale)
 
@@ -137,10 +145,7 @@ def test_warm_start_keeps_the_phantoms_hard_probes_and_does_not_depend_on_querie
 
 
 def test_noise_max_bounds_the_fitted_noise_in_ln_k():
-    cold, capped = _layer(), _layer(noise_max=0.1)
-    for row in PHANTOM:
-        cold.add(row[:3], row[3])
-        capped.add(row[:3], row[3])
+    cold, capped = _phantom_layer(), _phantom_layer(noise_max=0.1)
     assert _noise_std(cold) > 0.3
     assert _noise_std(capped) <= 0.1 * (1 + 1e-6)
     with pytest.raises(ValueError, match="noise_max"):
@@ -174,10 +179,7 @@ def test_lateral_z_floor_is_the_lateral_candidates_span_at_most_the_inset():
 def test_noise_refit_replaces_only_fits_above_its_bound():
     """``noise_refit``: the phantom's large-noise fit is replaced by the fit bounded at it; a
     fit under the bound (a smooth field) is the same kernel as without the option."""
-    plain, refit = _layer(), _layer(noise_refit=0.2)
-    for row in PHANTOM:
-        plain.add(row[:3], row[3])
-        refit.add(row[:3], row[3])
+    plain, refit = _phantom_layer(), _phantom_layer(noise_refit=0.2)
     assert _noise_std(plain) > 0.2
     assert _noise_std(refit) <= 0.2 * (1 + 1e-6)
     rng = np.random.default_rng(3)
