@@ -66,7 +66,7 @@ PUBLISH_PERIOD = 0.002
 MAX_BATCH = 1000
 #: Spawning the child and importing numpy and ur_rtde, on top of the connect time limits (s).
 SPAWN_ALLOWANCE = 10.0
-#: How long ``close`` waits for the child to stop the script and disconnect (s).
+#: How long ``close`` waits for the child to stop the script and exit (s).
 CLOSE_TIMEOUT = 5.0
 DASHBOARD_STOP_TIMEOUT = 0.5
 #: How long a failed send waits for the monitor to read the gone child's exit status (s).
@@ -129,10 +129,12 @@ def serve(config: HardwareConfig, conn, shared: SharedState, parent_pid: int) ->
         _command_loop(conn, shared, driver, cell, parent_pid, terminated)
     finally:
         code = 0
-        parts = [(watchdog, "stop"), (cell, "close"), (driver, "close")]
+        # The driver stops servoing and the script; the exit below closes its sockets without
+        # ur_rtde's destructors (1 s of waiting in all).
+        parts = [(watchdog, "stop"), (cell, "close"), (driver, "stop_servoing")]
         if driver.fault is not None and driver.fault.kind in LINK_FAULTS:
             # No ur_rtde call on a dead link, not even its destructors' (they have segfaulted
-            # there): the process exits below without running them.
+            # there).
             parts.pop()
         for part, method in parts:
             try:

@@ -248,12 +248,11 @@ class UrDriver:
         self._thread.start()
         return sample
 
-    def close(self) -> None:
-        """Stops the supervisor, halts servoing if the link is healthy and disconnects.
-
-        After a link fault, dropping the interfaces runs ur_rtde's destructors on the dead
-        link, which has segfaulted: the cell process skips ``close`` then and exits instead.
-        """
+    def stop_servoing(self) -> None:
+        """Stops the supervisor and, if the link is healthy, servoing and the control script.
+        The interfaces stay connected: :meth:`close` disconnects, or the cell process exits
+        (the kernel closes ur_rtde's sockets; its destructors would wait 0.5 s each, holding
+        the GIL)."""
         self._running = False
         if self._thread is not None:
             self._thread.join(timeout=1.0)
@@ -261,6 +260,15 @@ class UrDriver:
             if self._control is not None and self._fault is None and self._link_healthy():
                 self._control.servoStop(self.config.stop_deceleration)
                 self._control.stopScript()
+
+    def close(self) -> None:
+        """:meth:`stop_servoing`, then disconnects.
+
+        After a link fault, dropping the interfaces runs ur_rtde's destructors on the dead
+        link, which has segfaulted: the cell process skips ``close`` then and exits instead.
+        """
+        self.stop_servoing()
+        with self._lock:
             # ur_rtde's destructors disconnect (each waits 0.5 s); an explicit disconnect()
             # before them would wait twice.
             self._control = self._receive = None

@@ -341,6 +341,24 @@ def test_a_requested_stop_halts_and_latches(fake, cell, stalls):
     assert [e["name"] for e in fake.named("command")][-2:] == ["servo_stop", "stopj"]
 
 
+def test_a_clean_close_stops_the_script_and_the_exit_closes_every_connection(fake, cell):
+    """The child stops servoing and the control script, then exits without ur_rtde's
+    destructors: the kernel closes its sockets, so the controller sees every connection end."""
+    with time_limit(10):
+        _servo(cell, np.array(Q0), 20)
+        t0 = time.monotonic()
+        cell.close()
+        stopped = fake.wait_for("program_stopped", EVENT_WAIT, after=t0)
+        opened = sorted(e["port"] for e in fake.named("connected"))
+        deadline = time.monotonic() + EVENT_WAIT
+        while (closed := sorted(e["port"] for e in fake.named("disconnected"))) != opened:
+            assert time.monotonic() < deadline, f"still open: {opened} against {closed} closed"
+            time.sleep(0.05)
+    assert [e["name"] for e in fake.named("command")][-1] == "stop_script"
+    assert stopped["reason"] == "stop script command"
+    assert cell.exit_code == 0 and 30004 in opened
+
+
 def _silent(fake):
     fake.fault("silent")
     return fake.host, fake.cell_port, {"connect_timeout": 1.0}

@@ -30,10 +30,11 @@ pushes the stylus); an optional ``"delay"`` (s) injects it that much
 later (the ``fault`` event is stamped when it happens); ``{"cmd": "clear"}`` ends link faults;
 ``{"cmd": "state"}`` prints the state; ``{"cmd": "quit"}``.
 Events on stdout, one JSON object a line, stamped with ``time.monotonic()`` (system-wide on
-Linux, so the test process can compare times): ``ready``, ``connected``, ``program_started``,
-``program_stopped``, ``command``, ``dashboard``, ``moving``, ``halted``, ``watchdog``,
-``fault``, ``state``; ``moving`` and ``halted`` carry ``controller_t`` too, the controller's own
-clock (cycles run x 2 ms), which a busy machine that runs the loop late does not stretch.
+Linux, so the test process can compare times): ``ready``, ``connected``, ``disconnected``,
+``program_started``, ``program_stopped``, ``command``, ``dashboard``, ``moving``, ``halted``,
+``watchdog``, ``fault``, ``state``; ``moving`` and ``halted`` carry ``controller_t`` too, the
+controller's own clock (cycles run x 2 ms), which a busy machine that runs the loop late does
+not stretch.
 
 Length: ~820 lines because it is one faithful fake of three protocols (dashboard, script port,
 RTDE) and the program state they share; the RTDE wire format is :mod:`rtde_wire`.
@@ -542,15 +543,16 @@ class Server:
             with self.sock_lock:
                 self.sockets.append(conn)
             emit("connected", port=port)
-            threading.Thread(target=self._guard, args=(handler, conn), daemon=True).start()
+            threading.Thread(target=self._guard, args=(handler, conn, port), daemon=True).start()
 
-    def _guard(self, handler, conn: socket.socket) -> None:
+    def _guard(self, handler, conn: socket.socket, port: int) -> None:
         try:
             handler(conn)
         except (OSError, ConnectionError, struct.error):
             pass
         finally:
             conn.close()
+            emit("disconnected", port=port)
 
     def drop_link(self) -> None:
         self.link_down = True
