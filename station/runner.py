@@ -83,6 +83,15 @@ def _stop_now(session) -> None:
     print("stopped", flush=True)
 
 
+def _release(session) -> None:
+    """The probing is over: on the real cell the cell process ends (the arm's script stopped)
+    before the outputs are written, so no script runs the arm, and no device loop takes CPU
+    from the figure, while they are (the sim has nothing to end)."""
+    close = getattr(session.station, "close", None)
+    if close is not None:
+        close()
+
+
 class _Recorder:
     """The simulator monitor: paces the real cell's simulation (``pace``, a :class:`NoCatchUp`,
     or None), logs each new probe result, draws it, ticks the progress bar; after Ctrl-C
@@ -304,6 +313,7 @@ def run_session(
             if result is not None:
                 recorder.log_result(result, context.get_time())
         wall = time.perf_counter() - t0
+        _release(session)
         if meshcat is not None and record:
             meshcat.StopRecording()
             meshcat.PublishRecording()
