@@ -7,7 +7,10 @@ ends the whole test run; the cell process never runs them.
 
 Two tiers, as in test_hardware_cell_process.py: TOLERANT timings by default, the cell.yaml
 timings with ``-m realtime``; halts are bounded by their deadline plus the longest stall the
-StallMonitor saw meanwhile (tests/fakes/harness.py).
+StallMonitor saw meanwhile (tests/fakes/harness.py), its normal-priority loop's included: the
+driver runs here in the test process at normal priority (the cell process runs it under
+SCHED_FIFO), so the other worker's CPU-bound tests can keep its threads waiting with no
+real-time loop late (a requested stop halted in 100.8 ms with no real-time stall, 2026-12-25).
 """
 
 from __future__ import annotations
@@ -147,7 +150,7 @@ def test_each_fault_halts_the_arm_within_100_ms_and_is_named(
     delay, error = servo_and_inject(fake, driver, kind, Q0, PERIOD)
     late = {"stale": 1.0, "lagging": 2.0}
     bound = late[kind] * driver.config.stale_timeout + 0.05 if kind in late else 0.1
-    assert delay < bound + stalls.worst(t0, time.monotonic())
+    assert delay < bound + stalls.worst(t0, time.monotonic(), normal=True)
     assert error is not None, f"the driver did not fault on {kind}"
     assert error.kind == fault_name and fault_name in str(error)
     assert driver.fault is error
@@ -238,6 +241,6 @@ def test_a_requested_stop_halts_and_latches(fake, driver, stalls):
         t0 = time.monotonic()
         driver.stop("over_force", "9.5 N > 9.0 N")
         halted = fake.halted_after(t0 - 0.01, 2.0)
-    assert halted["t"] - t0 < 0.1 + stalls.worst(t0, halted["t"])
+    assert halted["t"] - t0 < 0.1 + stalls.worst(t0, halted["t"], normal=True)
     assert driver.fault.kind == "over_force"
     assert [e["name"] for e in fake.named("command")][-2:] == ["servo_stop", "stopj"]
