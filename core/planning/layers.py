@@ -378,6 +378,15 @@ class HardnessLayer:
         self._X.append(self.scaler.xyz(np.asarray(point, dtype=float).reshape(1, 3))[0])
         self._y.append(float(np.log(hardness)))
 
+    def training_set(self) -> tuple[np.ndarray, np.ndarray]:
+        """The probes: (n, 3) contact points in scaled principal-axis coordinates and (n,) ln k
+        (natural-log N/mm), in probe order."""
+        return np.array(self._X).reshape(-1, 3), np.array(self._y)
+
+    def length_bounds(self, X: np.ndarray) -> np.ndarray:
+        """(3, 2) :func:`length_scale_bounds` (scaled) of a GP on the (k, 3) scaled probes X."""
+        return length_scale_bounds(self._candidates, X, self._floor)
+
     def learned_at(self) -> int | None:
         """Probe count whose fit is in force now, or None before the first fit."""
         n = self.n_train
@@ -401,7 +410,7 @@ class HardnessLayer:
         X = np.array(self._X[:c])
         y = output.forward(np.array(self._y[:c]))
         high = 1.0 if noise_max is None else (noise_max / output.scale) ** 2
-        bounds = length_scale_bounds(self._candidates, X, self._floor)
+        bounds = self.length_bounds(X)
         start = hardness_kernel_init(bounds, self._kind, high)
         starts = [start]
         previous = c - self.relearn_every
@@ -467,6 +476,11 @@ class HardnessLayer:
     def noise_var(self) -> float:
         """White-noise variance of the kernel in force, in scaled units."""
         return split_noise(self.kernel)[1]
+
+    def noise_std(self) -> float:
+        """White-noise std of the kernel in force, in ln k (natural-log units)."""
+        output, _ = self._gp()
+        return float(np.sqrt(self.noise_var()) * output.scale)
 
     def probed_range(self) -> tuple[float, float]:
         """Smallest and largest ln k probed."""

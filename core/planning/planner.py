@@ -84,6 +84,7 @@ from hardprobe.planning.strategies import (
     pick,
 )
 from hardprobe.planning.surface import top_surface_mask
+from hardprobe.planning.two_material import MaterialSplit, TwoMaterialMap
 from hardprobe.probing.approach import cloud_spread
 from hardprobe.probing.protocol import ProbeProtocol
 from hardprobe.probing.records import MEASURED_STATUSES, ProbeResult, ProbeTarget, usable
@@ -218,6 +219,11 @@ HARDNESS_Z_FLOORS = ("lateral",)
 HARDNESS_INPUTS = ("contact", "target")
 """Values of :class:`TwoLayerGpPlanner`'s ``hardness_inputs``."""
 
+HARDNESS_MAP_MODELS = ("gp2", "two_material")
+"""Values of :class:`TwoLayerGpPlanner`'s ``hardness_map_model``: GP2's posterior, or the
+two-material map of :mod:`hardprobe.planning.two_material` (GP2's unless GP2's fit explains
+a step between two materials as noise)."""
+
 
 class TwoLayerGpPlanner:
     """Plans ``num1`` GP1 probes, then ``num2`` GP2 probes, one target at a time.
@@ -322,6 +328,13 @@ class TwoLayerGpPlanner:
             probes' median there (the winding tube's bend, issue 12 round 8). On an object
             with (almost) no lateral candidates, such as a tray with a package standing 5 mm
             proud (14 lateral candidates over 1 mm), the floor stays at the data's own.
+        hardness_map_model: what :meth:`predict_hardness` and :meth:`hardness_map` (the map the
+            user gets and the benchmark scores) return, one of ``HARDNESS_MAP_MODELS``:
+            ``gp2`` (the default), GP2's posterior; ``two_material``, where the probes show a
+            base material and a harder one and GP2's fit explains the step between them as
+            noise, the mixture of the two materials' GPs by where a GP on the probes' labels
+            puts the hard one (:class:`~hardprobe.planning.two_material.TwoMaterialMap`),
+            else GP2's. The acquisition keeps GP2 either way, so the probes are the same.
     """
 
     def __init__(
@@ -364,6 +377,7 @@ class TwoLayerGpPlanner:
         hardness_noise_prior: float | None = None,
         hardness_noise_prior_width: float = 1.0,
         hardness_extra_start: str | None = None,
+        hardness_map_model: str = "gp2",
     ) -> None:
         if (
             isinstance(integration_points, bool)
@@ -387,6 +401,12 @@ class TwoLayerGpPlanner:
                 f"unknown hardness_inputs {hardness_inputs!r}; expected one of {HARDNESS_INPUTS}"
             )
         self.hardness_inputs = hardness_inputs
+        if hardness_map_model not in HARDNESS_MAP_MODELS:
+            raise ValueError(
+                f"unknown hardness_map_model {hardness_map_model!r}; expected one of "
+                f"{HARDNESS_MAP_MODELS}"
+            )
+        self.hardness_map_model = hardness_map_model
         if strategy not in STRATEGIES:
             raise ValueError(f"unknown strategy {strategy!r}; expected one of {STRATEGIES}")
         if engine not in ENGINES:
@@ -519,6 +539,7 @@ class TwoLayerGpPlanner:
             noise_prior_width=hardness_noise_prior_width,
             extra_start=hardness_extra_start,
         )
+        self._two_material = TwoMaterialMap(seed) if hardness_map_model == "two_material" else None
         self._refined = RefinedCloud(self._cloud)
         self._lattice = np.zeros((0, 2))
         if self.feature_radius is not None:
@@ -801,12 +822,30 @@ class TwoLayerGpPlanner:
         self._gp2.add(contact, hardness)
 
     def predict_hardness(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Lognormal median and std of hardness (N/mm) at (m, 3) points p_W (m)."""
+        """Lognormal median and std of hardness (N/mm) at (m, 3) points p_W (m): of GP2's
+        posterior, or of the two-material map's ln k (``hardness_map_model``)."""
         p = np.asarray(points, dtype=float)
         if p.ndim != 2 or p.shape[1] != 3 or not np.all(np.isfinite(p)):
             raise ValueError(f"points must be a finite (m, 3) array, got shape {p.shape}")
-        mu, s = self._gp2.predict(p)
+        if self._two_material_fitted():
+            low, high = self._gp2.probed_range()
+            mu, s = self._two_material.predict(self._gp2.scaler.xyz(p), low, high)
+        else:
+            mu, s = self._gp2.predict(p)
         return lognormal_median_std(mu, s)
+
+    def _two_material_fitted(self) -> bool:
+        """Whether the map is the two-material one now (fitting it to new probes first)."""
+        if self._two_material is None or not self._gp2.n_train:
+            return False
+        X, y = self._gp2.training_set()
+        return self._two_material.fit(X, y, self._gp2.length_bounds, self._gp2.noise_std())
+
+    @property
+    def material_split(self) -> MaterialSplit | None:
+        """The base and hard materials of the ``two_material`` map (ln k levels, natural-log
+        N/mm), or None when the map is GP2's (one material, a step GP2 resolves, or ``gp2``)."""
+        return self._two_material.split if self._two_material_fitted() else None
 
     def predict_height(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """GP1's top-surface height mean and predictive std (m) at (m, 2) points xy (m)."""
