@@ -26,8 +26,6 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, Matern
 from hardprobe.planning.gp_engine import IncrementalGp
 from hardprobe.planning.kernels import (
     JITTER,
-    OBJECTIVES,
-    NoisePrior,
     initial_kernel,
     learn_kernel,
     split_noise,
@@ -162,7 +160,7 @@ def default_hardness_kernel() -> Kernel:
 PROBE_SPACING_FRACTION = 0.5
 
 #: Starts of GP2's hyperparameter search besides the fixed one (:func:`hardness_kernel_init`).
-EXTRA_STARTS: tuple[str, ...] = ("short", "small_noise")
+EXTRA_STARTS: tuple[str, ...] = ("short",)
 
 #: Covariance functions GP2 may use: the paper's RBF and Matern 5/2.
 HARDNESS_KERNELS: tuple[str, ...] = ("rbf", "matern52")
@@ -206,9 +204,9 @@ def hardness_kernel_init(
 
     Per-axis (ARD) length scales in the principal axes within ``bounds`` (3, 2), starting at
     each pair's geometric mean. ``start`` (one of ``EXTRA_STARTS``) moves the starting point:
-    ``small_noise`` to a signal variance of 1 and a white noise of 0.01 (a tenth of the probes'
-    spread as its std), ``short`` also the length scales to twice their lower bound (the
-    probes' median spacing when that sets the bound, at most the upper one): starts in the
+    ``short`` to a signal variance of 1, a white noise of 0.01 (a tenth of the probes' spread
+    as its std) and length scales of twice their lower bound (the probes' median spacing when
+    that sets the bound, at most the upper one): starts in the
     basin where the probes are fitted, which the search from the fixed start can miss for a
     flat large-noise optimum. The signal variance is at most 4 (a prior std of two spreads
     of the probes' ln k): two clusters of probes a factor 100 apart were otherwise fitted by
@@ -221,10 +219,10 @@ def hardness_kernel_init(
     if start is not None and start not in EXTRA_STARTS:
         raise ValueError(f"unknown start {start!r}; expected one of {EXTRA_STARTS} or None")
     bounds = np.asarray(bounds, dtype=float)
-    if start == "short":
-        lengths = np.minimum(2.0 * bounds[:, 0], bounds[:, 1])
-    else:
+    if start is None:
         lengths = np.sqrt(bounds[:, 0] * bounds[:, 1])
+    else:
+        lengths = np.minimum(2.0 * bounds[:, 0], bounds[:, 1])
     shape = RBF(lengths, bounds) if kind == "rbf" else Matern(lengths, bounds, nu=2.5)
     high = max(min(float(noise_max), 1.0), 2e-4)
     signal, noise = (0.5, min(0.5, high)) if start is None else (1.0, min(1e-2, high))
@@ -263,7 +261,7 @@ class HardnessLayer:
             data-derived bounds of :func:`length_scale_bounds` alone.
         warm_start: each fit after the first also starts the search from the previous fit's
             hyperparameters (clipped to the new bounds) and keeps whichever of the two ends
-            scores better by ``select`` (the log marginal likelihood by default). The
+            has the larger log marginal likelihood. The
             previous fit is the one at c - ``relearn_every`` probes, computed first if it was
             not queried, so the model stays a function of the first c probes alone.
             Off by default: from the fixed start alone the search can end in a flat
@@ -280,25 +278,13 @@ class HardnessLayer:
             with the noise bounded by it, or None (the default: kept). Unlike ``noise_max``
             it leaves every fit under the bound as it is (the same search from the same
             start), so objects whose fits never reach it keep their maps exactly.
-        objective: what the hyperparameter search maximises, one of ``OBJECTIVES``: the log
-            marginal likelihood (the default) or the leave-one-out log predictive probability
-            (R&W 2006 §5.4.2), said to be more robust than the likelihood when the model is
-            misspecified (steps in a stationary GP). Measured worse than the likelihood on
-            the cooked steak, component and phantom (issue 12 round 11).
-        select: the criterion that chooses among the search's ends (its starts: the fixed
-            one, ``warm_start``'s, ``extra_start``'s and the ``n_restarts``), one of
-            ``OBJECTIVES``; None (the default) for the objective itself.
-        noise_prior: the median (ln k, natural-log units) of a lognormal prior on the
-            white-noise std, added to the objective (a MAP fit), or None (the default: no
-            prior). Unlike ``noise_max`` the data can still choose a large noise. Centred on
-            0.1 it made the noise-free benchmark's fits noisier and its maps worse (round 11).
-        noise_prior_width: that prior's std of ln(noise std), natural-log units.
         extra_start: the search also starts from this point (one of ``EXTRA_STARTS``,
             :func:`hardness_kernel_init`'s ``start``), or None (the default: the fixed start
-            only); the best end by ``select`` is kept. ``short`` helps the phantom (15 seeds:
-            0.162 -> 0.138, IoU 0.45 -> 0.57) but finds short-length-scale optima with a
-            larger likelihood that are worse maps on the cooked steak and the bag in 3 of 30
-            seeds (issue 12 round 11), so it is off by default.
+            only); the end with the larger log marginal likelihood is kept. ``short`` helps
+            the phantom (15 seeds: 0.162 -> 0.138, IoU 0.45 -> 0.57) but finds
+            short-length-scale optima with a larger likelihood that are worse maps on the
+            cooked steak and the bag in 3 of 30 seeds (issue 12 round 11), so it is off by
+            default.
     """
 
     def __init__(
@@ -316,19 +302,8 @@ class HardnessLayer:
         warm_start: bool = False,
         noise_max: float | None = None,
         noise_refit: float | None = None,
-        objective: str = "likelihood",
-        select: str | None = None,
-        noise_prior: float | None = None,
-        noise_prior_width: float = 1.0,
         extra_start: str | None = None,
     ) -> None:
-        for name, value in (("objective", objective), ("select", select)):
-            if value not in OBJECTIVES and not (name == "select" and value is None):
-                raise ValueError(f"unknown {name} {value!r}; expected one of {OBJECTIVES}")
-        self._objective, self._select = objective, select
-        self._noise_prior = None
-        if noise_prior is not None:
-            self._noise_prior = NoisePrior(float(noise_prior), float(noise_prior_width))
         if extra_start is not None and extra_start not in EXTRA_STARTS:
             raise ValueError(
                 f"unknown extra_start {extra_start!r}; expected one of {EXTRA_STARTS} or None"
@@ -405,8 +380,8 @@ class HardnessLayer:
         return self._kernels[c]
 
     def _fit(self, c: int, output: OutputScaler, noise_max: float | None) -> Kernel:
-        """The hyperparameter fit (by ``objective``, ``select`` and ``noise_prior``) to the
-        first c probes, its white-noise std at most ``noise_max`` (ln k) when given."""
+        """The marginal-likelihood fit to the first c probes (the best of its starts), its
+        white-noise std at most ``noise_max`` (ln k) when given."""
         X = np.array(self._X[:c])
         y = output.forward(np.array(self._y[:c]))
         high = 1.0 if noise_max is None else (noise_max / output.scale) ** 2
@@ -420,9 +395,6 @@ class HardnessLayer:
             starts.append(start.clone_with_theta(theta))
         if self._extra_start is not None:
             starts.append(hardness_kernel_init(bounds, self._kind, high, self._extra_start))
-        prior = None
-        if self._noise_prior is not None:
-            prior = NoisePrior(self._noise_prior.median / output.scale, self._noise_prior.width)
         fits = [
             learn_kernel(
                 X,
@@ -432,9 +404,6 @@ class HardnessLayer:
                 seed=self._seed,
                 n_restarts=self._n_restarts,
                 return_likelihood=True,
-                objective=self._objective,
-                noise_prior=prior,
-                select=self._select,
             )
             for k in starts
         ]

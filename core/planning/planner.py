@@ -305,18 +305,8 @@ class TwoLayerGpPlanner:
             refitted with the noise bounded by it; the others are kept as they are, or None
             (the default) (:class:`~hardprobe.planning.layers.HardnessLayer`'s
             ``noise_refit``).
-        hardness_objective: what GP2's hyperparameter search maximises: ``likelihood`` (the
-            default, the log marginal likelihood) or ``loo`` (the leave-one-out log
-            predictive probability) (:class:`~hardprobe.planning.layers.HardnessLayer`'s
-            ``objective``).
-        hardness_select: the criterion that keeps one of GP2's search ends (``likelihood``
-            or ``loo``), or None (the default: the objective) (``select``).
-        hardness_noise_prior: the median (ln k) of a lognormal prior on GP2's white-noise
-            std, a MAP fit, or None (the default: no prior) (``noise_prior``);
-            ``hardness_noise_prior_width`` its std of ln(noise std) (1.0).
         hardness_extra_start: a second start of GP2's search, ``short`` (short length scales,
-            a small noise) or ``small_noise``, or None (the default: the fixed start only)
-            (``extra_start``).
+            a small noise), or None (the default: the fixed start only) (``extra_start``).
         hardness_z_floor: a lower bound on GP2's z length scale taken from the cloud, or None
             (the default: none beyond ``hardness_length_floor`` and the data-derived bound).
             ``lateral``: the vertical span (m, world z) of the phase-2 lateral candidates,
@@ -372,10 +362,6 @@ class TwoLayerGpPlanner:
         hardness_noise_max: float | None = None,
         hardness_z_floor: str | None = None,
         hardness_noise_refit: float | None = None,
-        hardness_objective: str = "likelihood",
-        hardness_select: str | None = None,
-        hardness_noise_prior: float | None = None,
-        hardness_noise_prior_width: float = 1.0,
         hardness_extra_start: str | None = None,
         hardness_map_model: str = "gp2",
     ) -> None:
@@ -533,10 +519,6 @@ class TwoLayerGpPlanner:
             warm_start=hardness_warm_start,
             noise_max=hardness_noise_max,
             noise_refit=hardness_noise_refit,
-            objective=hardness_objective,
-            select=hardness_select,
-            noise_prior=hardness_noise_prior,
-            noise_prior_width=hardness_noise_prior_width,
             extra_start=hardness_extra_start,
         )
         self._two_material = TwoMaterialMap(seed) if hardness_map_model == "two_material" else None
