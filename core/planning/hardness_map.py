@@ -19,7 +19,9 @@ class HardnessMap:
             replaced and, unless disabled, unprobed top-surface heights taken from GP1,
             followed by the phase-1 contact points (GP1 extends the raw cloud).
         hardness: (N,) predicted hardness at ``points`` (N/mm): the lognormal median
-            exp(mu) of GP2's log-hardness; NaN before any hardness is known.
+            exp(mu) of GP2's log-hardness (of the two-material map's with the planner's
+            ``hardness_map_model="two_material"`` when it applies); NaN before any hardness
+            is known.
         hardness_std: (N,) the lognormal std (N/mm); NaN likewise.
         explored: (N,) True where the point was touched by a probe.
     """
