@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
-from test_planner_lattice import PHANTOM, _noise_std, _phantom_layer
+from test_planner_lattice import PHANTOM, _phantom_layer
 
 from hardprobe.planning import TwoLayerGpPlanner
 from hardprobe.planning.kernels import learn_kernel
@@ -40,8 +40,8 @@ def test_short_start_finds_the_phantoms_small_noise_optimum_by_its_likelihood():
     large-noise optimum; from the short start the search ends in a small-noise one with a
     larger marginal likelihood, kept by the likelihood itself, that predicts the hard probes."""
     cold, short = _phantom_layer(), _phantom_layer(extra_start="short")
-    assert _noise_std(cold) > 0.5
-    assert _noise_std(short) < 0.2
+    assert cold.noise_std() > 0.5
+    assert short.noise_std() < 0.2
     c = cold.learned_at()
     y = cold._output(c).forward(np.array(cold._y[:c]))
     X = np.array(cold._X[:c])

@@ -122,10 +122,6 @@ def _phantom_layer(**kwargs):
     return layer
 
 
-def _noise_std(layer):
-    return float(np.sqrt(layer.noise_var()) * layer._output(layer.learned_at()).scale)
-
-
 def test_warm_start_keeps_the_phantoms_hard_probes_and_does_not_depend_on_queries():
     """From the fixed start alone, GP2's fit to the phantom's 40 probes is a flat large-noise
     optimum (noise std ~0.6 of ln k's spread): every hard probe is smoothed away. Starting
@@ -146,8 +142,8 @@ def test_warm_start_keeps_the_phantoms_hard_probes_and_does_not_depend_on_querie
 
 def test_noise_max_bounds_the_fitted_noise_in_ln_k():
     cold, capped = _phantom_layer(), _phantom_layer(noise_max=0.1)
-    assert _noise_std(cold) > 0.3
-    assert _noise_std(capped) <= 0.1 * (1 + 1e-6)
+    assert cold.noise_std() > 0.3
+    assert capped.noise_std() <= 0.1 * (1 + 1e-6)
     with pytest.raises(ValueError, match="noise_max"):
         _layer(noise_max=0.0)
 
@@ -180,14 +176,14 @@ def test_noise_refit_replaces_only_fits_above_its_bound():
     """``noise_refit``: the phantom's large-noise fit is replaced by the fit bounded at it; a
     fit under the bound (a smooth field) is the same kernel as without the option."""
     plain, refit = _phantom_layer(), _phantom_layer(noise_refit=0.2)
-    assert _noise_std(plain) > 0.2
-    assert _noise_std(refit) <= 0.2 * (1 + 1e-6)
+    assert plain.noise_std() > 0.2
+    assert refit.noise_std() <= 0.2 * (1 + 1e-6)
     rng = np.random.default_rng(3)
     smooth = [_layer(), _layer(noise_refit=0.2)]
     for x, y in rng.uniform([-0.05, -0.03], [0.05, 0.03], (20, 2)):
         for layer in smooth:
             layer.add(np.array([x, y, 0.02]), 0.1 * np.exp(5.0 * x))
-    assert _noise_std(smooth[0]) < 0.2
+    assert smooth[0].noise_std() < 0.2
     np.testing.assert_array_equal(smooth[0].kernel.theta, smooth[1].kernel.theta)
     with pytest.raises(ValueError, match="noise_refit"):
         _layer(noise_refit=-1.0)

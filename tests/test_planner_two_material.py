@@ -4,7 +4,7 @@ import warnings
 
 import numpy as np
 import pytest
-from test_planner_lattice import PHANTOM, _noise_std, _phantom_layer
+from test_planner_lattice import PHANTOM, _phantom_layer
 
 from hardprobe.planning import TwoLayerGpPlanner
 from hardprobe.planning.synthetic import SyntheticSteak, run_session
@@ -102,7 +102,7 @@ def test_phantom_probes_get_back_the_hard_region_gp2_smooths_away():
     layer = _phantom_layer()
     X, y = layer.training_set()
     model = TwoMaterialMap()
-    assert model.fit(X, y, layer.length_bounds, _noise_std(layer))
+    assert model.fit(X, y, layer.length_bounds, layer.noise_std())
     assert np.exp(model.split.base) == pytest.approx(SOFT, rel=0.1)
     points, gap = _phantom_top()
     low, high = layer.probed_range()

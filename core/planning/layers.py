@@ -261,9 +261,9 @@ class HardnessLayer:
             data-derived bounds of :func:`length_scale_bounds` alone.
         warm_start: each fit after the first also starts the search from the previous fit's
             hyperparameters (clipped to the new bounds) and keeps whichever of the two ends
-            has the larger log marginal likelihood. The
-            previous fit is the one at c - ``relearn_every`` probes, computed first if it was
-            not queried, so the model stays a function of the first c probes alone.
+            has the larger log marginal likelihood. The previous fit is the one at
+            c - ``relearn_every`` probes, computed first if it was not queried, so the
+            model stays a function of the first c probes alone.
             Off by default: from the fixed start alone the search can end in a flat
             large-noise optimum that smooths every hard probe away (the phantom, issue 12
             round 10: noise 0.65-0.98 of the normalised variance, x-y length scales at their
